@@ -1,0 +1,375 @@
+"""ESOVG and the full visibility graph: ``plan(start, goal, obstacles, ...)``.
+
+ESOVG (Abdul Latip, Omar and Debnath, Figure 1) plans over the obstacles that lie fully or
+partly inside the equilateral space Sp-C1-Tp-C2 and widens the opening angle rho when the
+path is not valid. Here "valid" means free against *all* obstacles and inside the region:
+fewer obstacles can only shorten the shortest path, so a path planned over a subset that is
+valid against all of them is the true shortest path. Every ESOVG result therefore has the
+length of the full visibility graph's, by construction.
+"""
+
+from __future__ import annotations
+
+import math
+import time
+from dataclasses import dataclass, field
+from enum import Enum
+from typing import Any
+
+import numpy as np
+import shapely
+from numpy.typing import NDArray
+from shapely.geometry import MultiPolygon, Polygon
+
+from esovg_drive.geometry import (
+    FloatArray,
+    IntArray,
+    InvalidInputError,
+    Rings,
+    as_obstacles,
+    as_point,
+    as_region,
+    build_rings,
+    equilateral_space,
+    merge_overlapping,
+)
+from esovg_drive.search import astar_dense, dense_weights
+from esovg_drive.visibility import blocking_pairs, visible_pairs
+
+#: Planner methods: the paper's ESOVG, ESOVG that adds colliding obstacles instead of
+#: widening, and the conventional full visibility graph.
+METHODS = ("esovg", "esovg-add", "vg")
+
+
+class PlanStatus(str, Enum):
+    """Why a plan ended: a path was found, or the reason it could not be."""
+
+    FOUND = "found"
+    START_IN_OBSTACLE = "start_in_obstacle"
+    GOAL_IN_OBSTACLE = "goal_in_obstacle"
+    START_OUTSIDE_REGION = "start_outside_region"
+    GOAL_OUTSIDE_REGION = "goal_outside_region"
+    NO_PATH = "no_path"
+
+
+@dataclass(frozen=True)
+class PlanTimings:
+    """Wall-clock seconds spent in each phase of one ``plan`` call."""
+
+    prepare_s: float = 0.0
+    """Input checks, merging overlapping obstacles, rings and the spatial index."""
+    filter_s: float = 0.0
+    """Equilateral-space queries (which obstacles are considered)."""
+    graph_s: float = 0.0
+    """Nodes and visibility edges of the graph (all iterations)."""
+    search_s: float = 0.0
+    """A* over the graph (all iterations)."""
+    validate_s: float = 0.0
+    """Checking planned paths against all obstacles."""
+
+    @property
+    def total_s(self) -> float:
+        return self.prepare_s + self.filter_s + self.graph_s + self.search_s + self.validate_s
+
+
+@dataclass(frozen=True)
+class PlanResult:
+    """The outcome of one ``plan`` call; lengths in the caller's unit, angles in degrees."""
+
+    status: PlanStatus
+    path: FloatArray
+    """``(K, 2)`` vertices from start to goal; ``(0, 2)`` when no path was found."""
+    length: float
+    """Euclidean length of ``path``; ``inf`` when not found."""
+    method: str
+    rho: float
+    """Final opening angle in degrees; 90.0 means the full graph (and for ``"vg"``)."""
+    considered: int
+    """Input obstacles considered by the final graph."""
+    total: int
+    """Input obstacles given."""
+    widenings: int
+    """Times the considered set grew (rho widened, or colliding obstacles added)."""
+    n_nodes: int
+    """Nodes of the final graph, start and goal included."""
+    n_edges: int
+    """Edges of the final graph."""
+    considered_indices: IntArray = field(repr=False)
+    """Indices of the considered input obstacles, ascending."""
+    timings: PlanTimings = field(default_factory=PlanTimings, repr=False)
+
+    @property
+    def found(self) -> bool:
+        return self.status is PlanStatus.FOUND
+
+
+def _readonly(array: np.ndarray) -> np.ndarray:
+    array.setflags(write=False)
+    return array
+
+
+@dataclass
+class _Problem:
+    start: FloatArray
+    goal: FloatArray
+    merged: list[Polygon]
+    """Merged obstacles that lie in the region's interior: ESOVG chooses among these."""
+    source: IntArray
+    """Per input obstacle: its index in ``merged``, ``-1`` when it was merged into the
+    region (it meets the region's boundary), ``-2`` when it lies outside the region."""
+    rings: Rings
+    usable: NDArray[np.bool_]
+    """Per ring vertex: not outside the region (obstacle vertices off the region are no nodes)."""
+    tree: shapely.STRtree | None
+    status: PlanStatus | None
+    """Set when the start or the goal is not free."""
+
+
+def _endpoint_status(
+    start: FloatArray,
+    goal: FloatArray,
+    tree: shapely.STRtree | None,
+    region: Polygon | MultiPolygon | None,
+) -> PlanStatus | None:
+    checks = (
+        (start, PlanStatus.START_IN_OBSTACLE, PlanStatus.START_OUTSIDE_REGION),
+        (goal, PlanStatus.GOAL_IN_OBSTACLE, PlanStatus.GOAL_OUTSIDE_REGION),
+    )
+    for point, in_obstacle, outside in checks:
+        geom = shapely.Point(point)
+        if region is not None and not region.covers(geom):
+            return outside
+        if tree is not None and len(tree.query(geom, predicate="within")):
+            return in_obstacle
+    return None
+
+
+def _prepare(
+    start: FloatArray,
+    goal: FloatArray,
+    polygons: list[Polygon | MultiPolygon],
+    region: Polygon | MultiPolygon | None,
+) -> _Problem:
+    merged, source = merge_overlapping(polygons)
+    tree = shapely.STRtree(merged) if merged else None
+    status = _endpoint_status(start, goal, tree, region)
+    if region is not None and merged:
+        # Obstacles that meet the region's boundary become part of its outline, so that no
+        # zero-width gap between an obstacle and the region's edge is passable; obstacles
+        # wholly outside the region cannot matter.
+        array = np.asarray(merged, dtype=object)
+        boundary = region.boundary
+        shapely.prepare(boundary)
+        shapely.prepare(region)
+        on_edge = shapely.intersects(boundary, array)
+        inside = shapely.intersects(region, array) & ~on_edge
+        if on_edge.any():
+            region = region.difference(shapely.union_all(array[on_edge]))
+        new_index = np.where(inside, np.cumsum(inside) - 1, np.where(on_edge, -1, -2))
+        source = new_index[source]
+        merged = [m for m, keep in zip(merged, inside.tolist(), strict=True) if keep]
+        tree = shapely.STRtree(merged) if merged else None
+    rings = build_rings(merged, region)
+    usable = np.ones(rings.n_edges, dtype=bool)
+    if region is not None and merged:
+        obstacle_vertex = np.flatnonzero(rings.owner >= 0)
+        xy = rings.vertex[obstacle_vertex]
+        shapely.prepare(region)
+        inside_xy = shapely.intersects_xy(region, xy[:, 0], xy[:, 1])
+        usable[obstacle_vertex[~inside_xy]] = False
+    return _Problem(start, goal, merged, source, rings, usable, tree, status)
+
+
+@dataclass
+class _Graph:
+    path: FloatArray
+    length: float
+    n_nodes: int
+    n_edges: int
+    graph_s: float
+    search_s: float
+
+
+def _shortest_path(problem: _Problem, mask: NDArray[np.bool_]) -> _Graph:
+    """Shortest path over the merged obstacles selected by ``mask`` (and the region)."""
+    t0 = time.perf_counter()
+    rings = problem.rings.select(mask)
+    usable = problem.usable[np.append(mask, True)[problem.rings.owner]]
+    vertex = rings.vertex
+    # Nodes: convex corners of the forbidden set, and vertices shared by several rings
+    # (pinch points where obstacles or the region's outline touch), which a path can pass
+    # through at any angle: those keep all free edges, no tangency filter.
+    shared = rings.shared
+    cand = np.flatnonzero(usable & ((rings.turn > 0) | shared))
+    if len(cand):
+        cand = cand[np.unique(rings.location[cand], return_index=True)[1]]
+        at_end = np.all(vertex[cand] == problem.start, axis=1) | np.all(
+            vertex[cand] == problem.goal, axis=1
+        )
+        cand = cand[~at_end]
+    nodes = np.concatenate([problem.start[None], problem.goal[None], vertex[cand]])
+    tangent = np.concatenate([[False, False], ~shared[cand]])
+    prev_pt = np.concatenate([nodes[:2], vertex[rings.prev_index[cand]]])
+    next_pt = np.concatenate([nodes[:2], vertex[rings.next_index[cand]]])
+    i, j = visible_pairs(nodes, tangent, prev_pt, next_pt, rings)
+    weights = dense_weights(len(nodes), i, j, nodes)
+    t1 = time.perf_counter()
+    heuristic = np.hypot(*(nodes - problem.goal).T)
+    order, length = astar_dense(weights, 0, 1, heuristic)
+    t2 = time.perf_counter()
+    path = nodes[order] if order else np.zeros((0, 2))
+    return _Graph(path, length, len(nodes), len(i), t1 - t0, t2 - t1)
+
+
+def _check_args(method: str, rho: float, rho_step: float) -> None:
+    if method not in METHODS:
+        raise InvalidInputError(f"method: expected one of {', '.join(METHODS)}, got {method!r}")
+    for name, value in (("rho", rho), ("rho_step", rho_step)):
+        if isinstance(value, bool) or not isinstance(value, int | float | np.floating | np.integer):
+            raise InvalidInputError(f"{name}: expected a number of degrees, got {value!r}")
+    if not (math.isfinite(rho) and 0.0 < rho < 90.0):
+        raise InvalidInputError(f"rho: the opening angle must lie in (0, 90) degrees, got {rho}")
+    if not (math.isfinite(rho_step) and rho_step > 0.0):
+        raise InvalidInputError(f"rho_step: must be a positive number of degrees, got {rho_step}")
+
+
+def plan(
+    start: Any,
+    goal: Any,
+    obstacles: Any,
+    method: str = "esovg",
+    rho: float = 20.0,
+    rho_step: float = 5.0,
+    region: Any = None,
+) -> PlanResult:
+    """Shortest collision-free path from ``start`` to ``goal`` among polygonal obstacles.
+
+    Parameters
+    ----------
+    start, goal : ``(x, y)`` in the world frame.
+    obstacles : sequence of shapely polygons or ``(N, 2)`` vertex arrays, any orientation,
+        convex or not, possibly overlapping or touching. Their interiors are forbidden
+        (touching or overlapping obstacles act as their union); a path may touch a vertex
+        or run along an edge.
+    method : ``"esovg"`` (the paper's algorithm), ``"esovg-add"`` (ESOVG that adds the
+        obstacles a planned path collides with instead of widening rho) or ``"vg"`` (the
+        full visibility graph). All three return the same, exact, shortest length.
+    rho : initial opening angle of the equilateral space, degrees in (0, 90).
+    rho_step : widening step of rho in degrees, > 0.
+    region : optional shapely polygon (holes allowed) the path must stay inside.
+
+    Returns
+    -------
+    PlanResult
+        ``found`` is true exactly when a path exists; otherwise ``status`` says why.
+
+    Raises
+    ------
+    InvalidInputError
+        A ``ValueError`` whose message starts with the offending argument.
+
+    Examples
+    --------
+    >>> from shapely.geometry import box
+    >>> result = plan((0, 0), (4, 0), [box(1, -1, 3, 2)])
+    >>> result.found, round(result.length, 6), result.path.tolist()
+    (True, 4.828427, [[0.0, 0.0], [1.0, -1.0], [3.0, -1.0], [4.0, 0.0]])
+    """
+    t0 = time.perf_counter()
+    _check_args(method, rho, rho_step)
+    start_xy = as_point(start, "start")
+    goal_xy = as_point(goal, "goal")
+    polygons = as_obstacles(obstacles)
+    region_geom = as_region(region)
+    problem = _prepare(start_xy, goal_xy, polygons, region_geom)
+    n_total = len(polygons)
+    n_merged = len(problem.merged)
+    t_prepare = time.perf_counter() - t0
+
+    def result(
+        status: PlanStatus,
+        graph: _Graph | None,
+        rho_final: float,
+        mask: NDArray[np.bool_],
+        widenings: int,
+        timings: PlanTimings,
+    ) -> PlanResult:
+        chosen = np.append(mask, [True, False])[problem.source]  # -1: region, -2: outside
+        considered = np.flatnonzero(chosen) if n_total else np.zeros(0, np.intp)
+        found = status is PlanStatus.FOUND and graph is not None
+        path = graph.path if found and graph is not None else np.zeros((0, 2))
+        return PlanResult(
+            status=status,
+            path=_readonly(np.array(path, dtype=np.float64)),
+            length=graph.length if found and graph is not None else math.inf,
+            method=method,
+            rho=rho_final,
+            considered=len(considered),
+            total=n_total,
+            widenings=widenings,
+            n_nodes=graph.n_nodes if graph is not None else 0,
+            n_edges=graph.n_edges if graph is not None else 0,
+            considered_indices=_readonly(considered.astype(np.intp)),
+            timings=timings,
+        )
+
+    full = np.ones(n_merged, dtype=bool)
+    if problem.status is not None:
+        return result(problem.status, None, rho if method != "vg" else 90.0, np.zeros(n_merged, bool), 0,
+                      PlanTimings(prepare_s=time.perf_counter() - t0))
+    if np.array_equal(start_xy, goal_xy):
+        trivial = _Graph(np.array([start_xy, goal_xy]), 0.0, 2, 1, 0.0, 0.0)
+        return result(PlanStatus.FOUND, trivial, rho if method != "vg" else 90.0,
+                      np.zeros(n_merged, bool), 0, PlanTimings(prepare_s=t_prepare))
+
+    if method == "vg":
+        graph = _shortest_path(problem, full)
+        status = PlanStatus.FOUND if graph.path.size else PlanStatus.NO_PATH
+        timings = PlanTimings(prepare_s=t_prepare, graph_s=graph.graph_s, search_s=graph.search_s)
+        return result(status, graph, 90.0, full, 0, timings)
+
+    filter_s = graph_s = search_s = validate_s = 0.0
+    rho_now = float(rho)
+    widenings = 0
+    added = np.zeros(n_merged, dtype=bool)
+    tried: NDArray[np.bool_] | None = None
+    while True:
+        t = time.perf_counter()
+        if rho_now >= 90.0 or problem.tree is None:
+            mask = full.copy()
+        else:
+            space = Polygon(equilateral_space(start_xy, goal_xy, rho_now))
+            mask = np.zeros(n_merged, dtype=bool)
+            mask[problem.tree.query(space, predicate="intersects")] = True
+            mask |= added
+        filter_s += time.perf_counter() - t
+        if tried is not None and np.array_equal(mask, tried):
+            # Same obstacles as the last, invalid, plan: widen until the set grows.
+            rho_now += rho_step
+            widenings += 1
+            continue
+        tried = mask
+        graph = _shortest_path(problem, mask)
+        graph_s += graph.graph_s
+        search_s += graph.search_s
+        if not graph.path.size:
+            # No path among a subset of the obstacles: none among all of them either.
+            status = PlanStatus.NO_PATH
+            break
+        if mask.all():
+            status = PlanStatus.FOUND
+            break
+        t = time.perf_counter()
+        seg, edge = blocking_pairs(graph.path[:-1], graph.path[1:], problem.rings)
+        validate_s += time.perf_counter() - t
+        if len(seg) == 0:
+            status = PlanStatus.FOUND
+            break
+        widenings += 1
+        if method == "esovg-add":
+            owners = problem.rings.owner[edge]
+            added[owners[owners >= 0]] = True
+        else:
+            rho_now += rho_step
+    timings = PlanTimings(t_prepare, filter_s, graph_s, search_s, validate_s)
+    return result(status, graph, min(rho_now, 90.0), mask, widenings, timings)
