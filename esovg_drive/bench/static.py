@@ -1,0 +1,329 @@
+"""The paper's static benchmark (Tables 2 and 3, Figures 4 and 5), with peers, in one run.
+
+Every method runs on the same scenes in the same process: ESOVG at each opening angle,
+the full visibility graph, ESOVG with obstacle adding, and, when installed, pyvisgraph
+and extremitypathfinder. Times are medians over ``repeats`` runs of one full ``plan`` call
+(input checks included).
+"""
+
+from __future__ import annotations
+
+import math
+import statistics
+import time
+from collections import defaultdict
+from collections.abc import Sequence
+from dataclasses import asdict, dataclass, field
+from pathlib import Path
+from typing import Any
+
+from tqdm import tqdm
+
+from esovg_drive.bench.fields import Scene, random_field
+from esovg_drive.bench.peers import PEERS, available_peers
+from esovg_drive.bench.records import RowWriter, machine_header, write_json_atomic, write_text_atomic
+from esovg_drive.planner import plan
+
+#: The paper's MATLAB results: obstacles -> seconds at rho = 20, 30, 40 (Table 2).
+PAPER_TABLE2: dict[int, tuple[float, float, float]] = {
+    15: (0.0679, 0.0955, 0.1251),
+    30: (0.1311, 0.1808, 0.2753),
+    45: (0.1599, 0.1992, 0.3683),
+    60: (0.2439, 0.2903, 0.5371),
+    75: (0.3541, 0.4602, 0.8798),
+    90: (0.3880, 0.5607, 1.2418),
+    105: (0.4545, 0.7324, 1.5761),
+    120: (0.6156, 1.0248, 2.1233),
+    150: (1.0334, 1.6662, 3.0275),
+}
+#: The paper's MATLAB results: obstacles -> (VG seconds, ESOVG rho=20 seconds) (Table 3).
+PAPER_TABLE3: dict[int, tuple[float, float]] = {
+    15: (0.1862, 0.0679),
+    30: (0.6523, 0.1311),
+    45: (1.4568, 0.1599),
+    60: (2.2357, 0.2439),
+    75: (3.2087, 0.3541),
+    90: (4.4143, 0.3880),
+    105: (6.0465, 0.4545),
+    120: (7.3873, 0.6156),
+    150: (11.8671, 1.0334),
+}
+
+FULL_SIZES = (15, 30, 45, 60, 75, 90, 105, 120, 150)
+QUICK_SIZES = (15, 60, 150)
+
+FIELDS = (
+    "n_obstacles", "seed", "method", "rho_deg", "time_s", "length", "found", "considered",
+    "total", "widenings", "n_nodes", "n_edges", "prepare_s", "filter_s", "graph_s",
+    "search_s", "validate_s", "length_matches_vg",
+)
+
+
+@dataclass(frozen=True)
+class StaticSettings:
+    """What ``bench static`` runs: sizes, seeds, opening angles, repeats and peers."""
+
+    sizes: tuple[int, ...] = FULL_SIZES
+    seeds: tuple[int, ...] = (0, 1, 2, 3, 4)
+    rhos_deg: tuple[float, ...] = (20.0, 30.0, 40.0)
+    rho_step_deg: float = 5.0
+    repeats: int = 3
+    peers: tuple[str, ...] = field(default_factory=lambda: tuple(available_peers()))
+    peer_max_obstacles: int = 150
+    field_size: float = 500.0
+
+    def __post_init__(self) -> None:
+        if not self.sizes or any(n < 0 for n in self.sizes):
+            raise ValueError(f"sizes: need non-negative obstacle counts, got {self.sizes}")
+        if not self.seeds:
+            raise ValueError("seeds: need at least one seed")
+        if any(not 0.0 < r < 90.0 for r in self.rhos_deg) or not self.rhos_deg:
+            raise ValueError(f"rhos_deg: opening angles must lie in (0, 90), got {self.rhos_deg}")
+        if self.repeats < 1:
+            raise ValueError(f"repeats: must be at least 1, got {self.repeats}")
+        unknown = sorted(set(self.peers) - set(PEERS))
+        if unknown:
+            raise ValueError(f"peers: unknown {unknown}; choose from {sorted(PEERS)}")
+
+
+def _time_plan(scene: Scene, method: str, rho: float, settings: StaticSettings) -> dict[str, Any]:
+    times: list[float] = []
+    result = None
+    for _ in range(settings.repeats):
+        t0 = time.perf_counter()
+        result = plan(scene.start, scene.goal, scene.obstacles, method=method, rho=rho,
+                      rho_step=settings.rho_step_deg)
+        times.append(time.perf_counter() - t0)
+    assert result is not None
+    t = result.timings
+    return {
+        "method": method,
+        "rho_deg": result.rho if method != "vg" else "",
+        "time_s": statistics.median(times),
+        "length": result.length,
+        "found": result.found,
+        "considered": result.considered,
+        "total": result.total,
+        "widenings": result.widenings,
+        "n_nodes": result.n_nodes,
+        "n_edges": result.n_edges,
+        "prepare_s": t.prepare_s,
+        "filter_s": t.filter_s,
+        "graph_s": t.graph_s,
+        "search_s": t.search_s,
+        "validate_s": t.validate_s,
+    }
+
+
+def _same_length(a: float, b: float, rel: float) -> bool:
+    if math.isinf(a) or math.isinf(b):
+        return math.isinf(a) and math.isinf(b)
+    return abs(a - b) <= rel * max(1.0, abs(b))
+
+
+def scene_rows(scene: Scene, settings: StaticSettings) -> list[dict[str, Any]]:
+    """All methods on one scene: one row per method and opening angle."""
+    rows = [_time_plan(scene, "vg", settings.rhos_deg[0], settings)]
+    for rho in settings.rhos_deg:
+        row = _time_plan(scene, "esovg", rho, settings)
+        row["rho_deg"] = rho  # the initial angle names the row; widenings say if it grew
+        rows.append(row)
+    add = _time_plan(scene, "esovg-add", settings.rhos_deg[0], settings)
+    add["rho_deg"] = settings.rhos_deg[0]
+    rows.append(add)
+    if scene.n_obstacles <= settings.peer_max_obstacles:
+        for name in settings.peers:
+            peer = PEERS[name][1](scene)
+            rows.append({"method": name, "rho_deg": "", "time_s": peer.time_s,
+                         "length": peer.length, "found": math.isfinite(peer.length),
+                         "total": scene.n_obstacles})
+    vg_length = rows[0]["length"]
+    for row in rows:
+        row.update(n_obstacles=scene.n_obstacles, seed=scene.seed)
+        ours = row["method"] in ("vg", "esovg", "esovg-add")
+        # Ours are exact to rounding; the peers compute lengths their own way.
+        row["length_matches_vg"] = _same_length(row["length"], vg_length, 1e-9 if ours else 1e-6)
+    return rows
+
+
+@dataclass(frozen=True)
+class StaticReport:
+    """Where ``bench static`` wrote its files, and the summary it printed."""
+
+    csv_path: Path
+    table_path: Path
+    header_path: Path
+    plots: tuple[Path, ...]
+    summary: str
+    mismatches: int
+
+
+def _median_by(rows: Sequence[dict[str, Any]], key: str) -> dict[tuple[int, str, str], float]:
+    groups: dict[tuple[int, str, str], list[float]] = defaultdict(list)
+    for r in rows:
+        groups[(int(r["n_obstacles"]), str(r["method"]), str(r["rho_deg"]))].append(float(r[key]))
+    return {k: statistics.median(v) for k, v in groups.items()}
+
+
+def _fmt_s(x: float | None) -> str:
+    """Seconds shown as milliseconds."""
+    if x is None or math.isnan(x):
+        return "-"
+    return f"{x * 1e3:.2f}" if x >= 0.01 else f"{x * 1e3:.3f}"
+
+
+def markdown_tables(rows: Sequence[dict[str, Any]], settings: StaticSettings) -> str:
+    """Tables 2 and 3 of the paper, ours next to theirs, and the peers, as markdown."""
+    t = _median_by(rows, "time_s")
+    length = _median_by(rows, "length")
+    considered = _median_by([r for r in rows if r.get("considered") not in (None, "")], "considered")
+    sizes = sorted({int(r["n_obstacles"]) for r in rows})
+    rhos = [str(r) for r in settings.rhos_deg]
+    out = [f"Medians over {len(settings.seeds)} seeds; all times in milliseconds.", ""]
+    out.append("**Table 2: ESOVG computation time at each opening angle (paper's MATLAB time in brackets)**")
+    out.append("")
+    out.append("| Number of obstacles | " + " | ".join(f"rho={float(r):g}°" for r in rhos)
+               + " | considered at " + " / ".join(f"{float(r):g}°" for r in rhos) + " |")
+    out.append("|---" * (len(rhos) + 2) + "|")
+    for n in sizes:
+        cells = []
+        for k, r in enumerate(rhos):
+            paper = PAPER_TABLE2.get(n)
+            ref = f" ({paper[k] * 1e3:.1f})" if paper and k < 3 else ""
+            cells.append(_fmt_s(t.get((n, "esovg", r))) + ref)
+        cons = " / ".join(f"{considered.get((n, 'esovg', r), float('nan')):g}" for r in rhos)
+        out.append(f"| {n} | " + " | ".join(cells) + f" | {cons} of {n} |")
+    out.append("")
+    r0 = rhos[0]
+    out.append(f"**Table 3: conventional VG versus ESOVG at rho={float(r0):g}°**")
+    out.append("")
+    out.append("| No of obstacles | VG time | VG path length | ESOVG time | ESOVG path length "
+               "| Improvement rate (%) | paper's rate (%) |")
+    out.append("|---|---|---|---|---|---|---|")
+    for n in sizes:
+        vg_t, es_t = t.get((n, "vg", "")), t.get((n, "esovg", r0))
+        rate = 100.0 * (1.0 - es_t / vg_t) if vg_t and es_t is not None else float("nan")
+        paper = PAPER_TABLE3.get(n)
+        paper_rate = f"{100.0 * (1.0 - paper[1] / paper[0]):.1f}" if paper else "-"
+        out.append(
+            f"| {n} | {_fmt_s(vg_t)} | {length.get((n, 'vg', ''), float('nan')):.4f} | "
+            f"{_fmt_s(es_t)} | {length.get((n, 'esovg', r0), float('nan')):.4f} | {rate:.1f} | "
+            f"{paper_rate} |"
+        )
+    methods = [("vg", ""), ("esovg", r0), ("esovg-add", r0)] + [(p, "") for p in settings.peers]
+    out.append("")
+    out.append("**All methods on the same scenes (median time)**")
+    out.append("")
+    out.append("| No of obstacles | " + " | ".join(
+        m if not r else f"{m} {float(r):g}°" for m, r in methods) + " |")
+    out.append("|---" * (len(methods) + 1) + "|")
+    for n in sizes:
+        out.append(f"| {n} | " + " | ".join(_fmt_s(t.get((n, m, r))) for m, r in methods) + " |")
+    return "\n".join(out) + "\n"
+
+
+def target_ratios(rows: Sequence[dict[str, Any]], settings: StaticSettings) -> list[str]:
+    """The issue's targets at the largest size, as ratios of per-seed times (median over seeds)."""
+    n = max(int(r["n_obstacles"]) for r in rows)
+    r0 = str(settings.rhos_deg[0])
+    per_seed: dict[int, dict[tuple[str, str], float]] = defaultdict(dict)
+    for r in rows:
+        if int(r["n_obstacles"]) == n:
+            per_seed[int(r["seed"])][(str(r["method"]), str(r["rho_deg"]))] = float(r["time_s"])
+
+    def ratio(num: tuple[str, str], den: tuple[str, str]) -> float | None:
+        vals = [s[num] / s[den] for s in per_seed.values() if num in s and den in s]
+        return statistics.median(vals) if vals else None
+
+    lines = [f"Ratios at {n} obstacles, median over seeds of per-scene ratios:"]
+    checks = [
+        (("vg", ""), ("esovg", r0), "VG / ESOVG", None),
+        (("esovg", r0), ("vg", ""), "ESOVG / VG (paper: 0.087, target <= 0.10)", 0.10),
+    ]
+    for peer in settings.peers:
+        checks.append(((peer, ""), ("esovg", r0), f"{peer} / ESOVG (target >= 50)", -50.0))
+        checks.append(((peer, ""), ("vg", ""), f"{peer} / our VG (target >= 5)" if peer == "pyvisgraph"
+                       else f"{peer} / our VG", -5.0 if peer == "pyvisgraph" else None))
+    for num, den, label, target in checks:
+        value = ratio(num, den)
+        if value is None:
+            continue
+        verdict = ""
+        if target is not None:
+            ok = value <= target if target > 0 else value >= -target
+            verdict = "  ok" if ok else "  MISSED"
+        lines.append(f"  {label}: {value:.3f}{verdict}")
+    return lines
+
+
+def _plots(rows: Sequence[dict[str, Any]], settings: StaticSettings, out: Path) -> tuple[Path, ...]:
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    t = _median_by(rows, "time_s")
+    sizes = sorted({int(r["n_obstacles"]) for r in rows})
+    fig4, ax = plt.subplots(figsize=(6, 4))
+    for r in settings.rhos_deg:
+        ax.plot(sizes, [t.get((n, "esovg", str(r)), math.nan) * 1e3 for n in sizes], "o-",
+                label=f"ESOVG rho={r:g}°")
+    ax.set_xlabel("number of obstacles")
+    ax.set_ylabel("computation time (ms)")
+    ax.set_title("ESOVG at different opening angles (cf. paper Fig. 4)")
+    ax.grid(alpha=0.3)
+    ax.legend()
+    fig4.tight_layout()
+    p4 = out / "fig4_esovg_rho.png"
+    fig4.savefig(p4, dpi=120)
+    plt.close(fig4)
+
+    fig5, ax = plt.subplots(figsize=(6, 4))
+    r0 = str(settings.rhos_deg[0])
+    series = [("vg", "", "our full VG"), ("esovg", r0, f"ESOVG rho={float(r0):g}°"),
+              ("esovg-add", r0, "ESOVG (add colliding)")]
+    series += [(p, "", p) for p in settings.peers]
+    for m, r, label in series:
+        ys = [t.get((n, m, r), math.nan) * 1e3 for n in sizes]
+        if not all(math.isnan(y) for y in ys):
+            ax.plot(sizes, ys, "o-", label=label)
+    ax.set_yscale("log")
+    ax.set_xlabel("number of obstacles")
+    ax.set_ylabel("computation time (ms, log scale)")
+    ax.set_title("VG versus ESOVG, with peers (cf. paper Fig. 5)")
+    ax.grid(alpha=0.3, which="both")
+    ax.legend()
+    fig5.tight_layout()
+    p5 = out / "fig5_vg_vs_esovg.png"
+    fig5.savefig(p5, dpi=120)
+    plt.close(fig5)
+    return p4, p5
+
+
+def run_static(settings: StaticSettings, out: Path, progress: bool = True) -> StaticReport:
+    """Run the benchmark, writing ``static.csv`` row by row, then the tables and plots."""
+    out.mkdir(parents=True, exist_ok=True)
+    header_path = out / "static_header.json"
+    write_json_atomic(header_path, machine_header(asdict(settings), extra_packages=settings.peers))
+    csv_path = out / "static.csv"
+    rows: list[dict[str, Any]] = []
+    tasks = [(n, s) for n in settings.sizes for s in settings.seeds]
+    with RowWriter(csv_path, FIELDS) as writer:
+        bar = tqdm(tasks, desc="bench static", unit="scene", disable=not progress)
+        for n, seed in bar:
+            bar.set_postfix(obstacles=n, seed=seed)
+            scene = random_field(n, seed, size=settings.field_size)
+            new = scene_rows(scene, settings)
+            writer.write_many({k: r.get(k, "") for k in FIELDS} for r in new)
+            rows.extend(new)
+    table = markdown_tables(rows, settings)
+    mismatches = sum(1 for r in rows if not r["length_matches_vg"])
+    ratios = target_ratios(rows, settings)
+    summary = table + "\n" + "\n".join(ratios) + "\n" + (
+        f"Path lengths: {'all methods agree on every scene' if mismatches == 0 else f'{mismatches} rows DIFFER from VG'}"
+        "\n"
+    )
+    table_path = out / "static.md"
+    write_text_atomic(table_path, summary)
+    plots = _plots(rows, settings, out)
+    return StaticReport(csv_path, table_path, header_path, plots, summary, mismatches)

@@ -1,0 +1,108 @@
+"""The ``esovg-drive`` command line."""
+
+from __future__ import annotations
+
+import argparse
+import sys
+from collections.abc import Sequence
+from pathlib import Path
+
+
+def _int_list(text: str) -> tuple[int, ...]:
+    try:
+        return tuple(int(x) for x in text.split(",") if x.strip())
+    except ValueError as exc:
+        raise argparse.ArgumentTypeError(f"expected comma-separated integers, got {text!r}") from exc
+
+
+def _float_list(text: str) -> tuple[float, ...]:
+    try:
+        return tuple(float(x) for x in text.split(",") if x.strip())
+    except ValueError as exc:
+        raise argparse.ArgumentTypeError(f"expected comma-separated numbers, got {text!r}") from exc
+
+
+def _add_static_args(p: argparse.ArgumentParser) -> None:
+    p.add_argument("--quick", action="store_true",
+                   help="small version: 15, 60 and 150 obstacles, 2 seeds (a few minutes)")
+    p.add_argument("--sizes", type=_int_list, default=None,
+                   help="obstacle counts, comma-separated (default: the paper's 15..150)")
+    p.add_argument("--seeds", type=int, default=None, help="scenes per size (default 5)")
+    p.add_argument("--rhos", type=_float_list, default=(20.0, 30.0, 40.0),
+                   help="opening angles in degrees (default 20,30,40)")
+    p.add_argument("--rho-step", type=float, default=5.0, help="widening step in degrees")
+    p.add_argument("--repeats", type=int, default=3, help="timed runs per method and scene")
+    p.add_argument("--no-peers", action="store_true",
+                   help="skip pyvisgraph and extremitypathfinder even if installed")
+    p.add_argument("--out", type=Path, default=Path("results/bench-static"),
+                   help="output folder (default results/bench-static)")
+    p.add_argument("--no-progress", action="store_true", help="hide the progress bar")
+
+
+def _run_static(args: argparse.Namespace) -> int:
+    from esovg_drive.bench.peers import available_peers
+    from esovg_drive.bench.static import FULL_SIZES, QUICK_SIZES, StaticSettings, run_static
+
+    sizes = args.sizes or (QUICK_SIZES if args.quick else FULL_SIZES)
+    n_seeds = args.seeds or (2 if args.quick else 5)
+    if n_seeds < 1:
+        print("esovg-drive: --seeds must be at least 1", file=sys.stderr)
+        return 2
+    try:
+        settings = StaticSettings(
+            sizes=tuple(sizes),
+            seeds=tuple(range(n_seeds)),
+            rhos_deg=tuple(args.rhos),
+            rho_step_deg=args.rho_step,
+            repeats=args.repeats,
+            peers=() if args.no_peers else tuple(available_peers()),
+        )
+    except ValueError as exc:
+        print(f"esovg-drive: {exc}", file=sys.stderr)
+        return 2
+    if not settings.peers and not args.no_peers:
+        print("note: no peers installed; `pip install \"esovg-drive[bench]\"` adds pyvisgraph "
+              "and extremitypathfinder", file=sys.stderr)
+    report = run_static(settings, args.out, progress=not args.no_progress)
+    print(report.summary)
+    print(f"wrote {report.csv_path}, {report.table_path}, {report.header_path}, "
+          + ", ".join(str(p) for p in report.plots))
+    return 0 if report.mismatches == 0 else 1
+
+
+def build_parser() -> argparse.ArgumentParser:
+    parser = argparse.ArgumentParser(
+        prog="esovg-drive",
+        description="Exact ESOVG path planning: benchmarks and driving runs.",
+    )
+    sub = parser.add_subparsers(dest="command", required=True)
+    bench = sub.add_parser("bench", help="benchmarks (no subcommand: a quick run of each)")
+    bench_sub = bench.add_subparsers(dest="bench_command")
+    static = bench_sub.add_parser(
+        "static", help="the paper's Tables 2-3 and Figures 4-5, with peers, on random fields"
+    )
+    _add_static_args(static)
+    bench.add_argument("--out", type=Path, default=Path("results/bench"),
+                       help="output folder of the quick run (default results/bench)")
+    bench.add_argument("--no-progress", action="store_true", help="hide the progress bar")
+    return parser
+
+
+def main(argv: Sequence[str] | None = None) -> int:
+    """Entry point of the ``esovg-drive`` console script."""
+    parser = build_parser()
+    args = parser.parse_args(argv)
+    if args.command == "bench":
+        if args.bench_command == "static":
+            return _run_static(args)
+        quick = build_parser().parse_args(
+            ["bench", "static", "--quick", "--out", str(args.out / "static")]
+            + (["--no-progress"] if args.no_progress else [])
+        )
+        return _run_static(quick)
+    parser.error(f"unknown command {args.command!r}")
+    return 2
+
+
+if __name__ == "__main__":  # pragma: no cover
+    sys.exit(main())
