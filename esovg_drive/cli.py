@@ -44,7 +44,7 @@ def _run_static(args: argparse.Namespace) -> int:
     from esovg_drive.bench.static import FULL_SIZES, QUICK_SIZES, StaticSettings, run_static
 
     sizes = args.sizes or (QUICK_SIZES if args.quick else FULL_SIZES)
-    n_seeds = args.seeds or (2 if args.quick else 5)
+    n_seeds = args.seeds if args.seeds is not None else (2 if args.quick else 5)
     if n_seeds < 1:
         print("esovg-drive: --seeds must be at least 1", file=sys.stderr)
         return 2

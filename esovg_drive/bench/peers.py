@@ -9,6 +9,7 @@ from __future__ import annotations
 import importlib.util
 import math
 import time
+import warnings
 from collections.abc import Callable
 from dataclasses import dataclass
 
@@ -61,7 +62,10 @@ def run_extremitypathfinder(scene: Scene) -> PeerResult:
     t0 = time.perf_counter()
     env = PolygonEnvironment()
     env.store(boundary, holes, validate=False)
-    env.prepare()
+    with warnings.catch_warnings():
+        # Recent versions prepare inside store() and warn that prepare() has nothing to do.
+        warnings.simplefilter("ignore", UserWarning)
+        env.prepare()
     path, length = env.find_shortest_path(scene.start, scene.goal)
     elapsed = time.perf_counter() - t0
     if not path or length is None:

@@ -1,0 +1,55 @@
+"""Shared test setup: make ``tests/reference.py`` importable and provide path checks."""
+
+from __future__ import annotations
+
+import math
+import sys
+from pathlib import Path
+
+import numpy as np
+import pytest
+import shapely
+from shapely.geometry import LineString, Point
+
+sys.path.insert(0, str(Path(__file__).parent))
+
+
+def assert_valid_path(result, start, goal, obstacles, region=None) -> None:
+    """Check a found result's path independently of the planner, with GEOS predicates.
+
+    The path must start exactly at ``start`` and end exactly at ``goal``, its length must be
+    the sum of its segment lengths, no segment may meet the interior of the union of the
+    obstacles and, with a region, the closed free space (region minus obstacles) must cover
+    it, so zero-width gaps between obstacles and the region's edge are not used.
+    """
+    assert result.found
+    path = np.asarray(result.path)
+    assert path.ndim == 2
+    assert path.shape[1] == 2
+    assert len(path) >= 2
+    assert np.array_equal(path[0], np.asarray(start, dtype=float))
+    assert np.array_equal(path[-1], np.asarray(goal, dtype=float))
+    seg_sum = float(np.sum(np.hypot(*np.diff(path, axis=0).T)))
+    assert math.isclose(result.length, seg_sum, rel_tol=1e-9, abs_tol=1e-12)
+    if seg_sum == 0.0:
+        union = shapely.union_all(list(obstacles)) if obstacles else None
+        point = Point(start)
+        assert union is None or not union.contains(point)
+        assert region is None or region.covers(point)
+        return
+    # Drop repeated consecutive vertices so the line is a proper LineString.
+    keep = np.r_[True, np.any(np.diff(path, axis=0) != 0, axis=1)]
+    line = LineString(path[keep])
+    union = shapely.union_all(list(obstacles)) if len(obstacles) else None
+    if union is not None and not union.is_empty:
+        assert not line.relate_pattern(union, "T********"), "path crosses an obstacle interior"
+    if region is not None:
+        assert region.covers(line), "path leaves the region"
+        free = region.difference(union) if union is not None else region
+        assert free.covers(line), "path uses a zero-width gap at the region's edge"
+
+
+@pytest.fixture
+def valid_path():
+    """The :func:`assert_valid_path` checker as a fixture."""
+    return assert_valid_path

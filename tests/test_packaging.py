@@ -1,0 +1,48 @@
+"""Packaging: the core imports no simulator, doctests hold, the console script runs anywhere."""
+
+from __future__ import annotations
+
+import doctest
+import importlib
+import shutil
+import subprocess
+import sys
+from pathlib import Path
+
+import pytest
+
+CORE_MODULES = ["esovg_drive.geometry", "esovg_drive.visibility", "esovg_drive.search",
+                "esovg_drive.planner"]
+
+
+def test_core_does_not_import_the_simulator() -> None:
+    code = (
+        "import sys, esovg_drive, esovg_drive.planner; "
+        "bad = [m for m in ('gymnasium', 'highway_env', 'pygame') if m in sys.modules]; "
+        "print(','.join(bad)); sys.exit(1 if bad else 0)"
+    )
+    proc = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True)
+    assert proc.returncode == 0, f"core imported {proc.stdout.strip()}"
+
+
+@pytest.mark.parametrize("name", CORE_MODULES)
+def test_doctests(name: str) -> None:
+    module = importlib.import_module(name)
+    failures, _ = doctest.testmod(module, optionflags=doctest.NORMALIZE_WHITESPACE)
+    assert failures == 0
+
+
+def test_package_ships_py_typed() -> None:
+    import esovg_drive
+
+    assert (Path(esovg_drive.__file__).parent / "py.typed").exists()
+
+
+def test_console_script_from_another_directory(tmp_path: Path) -> None:
+    exe = shutil.which("esovg-drive")
+    if exe is None:
+        pytest.skip("the package is not installed (no esovg-drive on PATH)")
+    proc = subprocess.run([exe, "bench", "static", "--help"], cwd=tmp_path,
+                          capture_output=True, text=True)
+    assert proc.returncode == 0
+    assert "--sizes" in proc.stdout

@@ -1,0 +1,272 @@
+"""Property-based tests over random obstacle fields (hypothesis).
+
+Integer-grid fields (boxes, triangles, non-convex star polygons, overlapping and touching
+freely) keep the geometry exact, so translations by integers and rotations by 90 degrees
+change nothing; float-coordinate convex polygons exercise the general case.
+"""
+
+from __future__ import annotations
+
+import math
+
+import shapely
+from conftest import assert_valid_path
+from hypothesis import HealthCheck, event, given, settings
+from hypothesis import strategies as st
+from shapely.affinity import affine_transform
+from shapely.geometry import Polygon, box
+
+from esovg_drive import METHODS, PlanStatus, plan
+
+GRID = 16
+SETTINGS = {"deadline": None, "suppress_health_check": [HealthCheck.too_slow]}
+
+coord = st.integers(0, GRID)
+
+
+@st.composite
+def grid_box(draw) -> Polygon:
+    x0, y0 = draw(coord), draw(coord)
+    w, h = draw(st.integers(1, 5)), draw(st.integers(1, 5))
+    return box(x0, y0, x0 + w, y0 + h)
+
+
+@st.composite
+def grid_triangle(draw) -> Polygon:
+    x0, y0 = draw(coord), draw(coord)
+    d = st.integers(-5, 5)
+    pts = [(x0, y0), (x0 + draw(d), y0 + draw(d)), (x0 + draw(d), y0 + draw(d))]
+    (ax, ay), (bx, by), (cx, cy) = pts
+    cross = (bx - ax) * (cy - ay) - (by - ay) * (cx - ax)
+    if cross == 0:
+        return box(x0, y0, x0 + 1, y0 + 1)
+    return Polygon(pts)
+
+
+@st.composite
+def grid_star(draw) -> Polygon:
+    """A star-shaped, usually non-convex polygon: integer points sorted by angle round a centre."""
+    cx, cy = draw(coord), draw(coord)
+    offsets = draw(
+        st.lists(
+            st.tuples(st.integers(-5, 5), st.integers(-5, 5)).filter(lambda t: t != (0, 0)),
+            min_size=4,
+            max_size=8,
+        )
+    )
+    by_angle: dict[float, tuple[int, int]] = {}
+    for dx, dy in offsets:
+        by_angle.setdefault(math.atan2(dy, dx), (dx, dy))
+    pts = [(cx + dx, cy + dy) for _, (dx, dy) in sorted(by_angle.items())]
+    poly = Polygon(pts) if len(pts) >= 3 else Polygon()
+    if poly.is_empty or not poly.is_valid or poly.area <= 0:
+        return box(cx, cy, cx + 2, cy + 1)
+    return poly
+
+
+@st.composite
+def float_convex(draw) -> Polygon:
+    cx = draw(st.floats(0, GRID, allow_nan=False))
+    cy = draw(st.floats(0, GRID, allow_nan=False))
+    pts = draw(
+        st.lists(
+            st.tuples(st.floats(-3, 3, allow_nan=False), st.floats(-3, 3, allow_nan=False)),
+            min_size=3,
+            max_size=7,
+        )
+    )
+    hull = shapely.convex_hull(shapely.multipoints([(cx + x, cy + y) for x, y in pts]))
+    if not isinstance(hull, Polygon) or hull.area < 0.5:
+        return box(cx, cy, cx + 1.5, cy + 1.0)
+    return hull
+
+
+grid_obstacle = st.one_of(grid_box(), grid_triangle(), grid_star())
+grid_fields = st.lists(grid_obstacle, min_size=0, max_size=8)
+dense_fields = st.lists(grid_obstacle, min_size=6, max_size=14)
+
+
+@st.composite
+def walled_fields(draw) -> list[Polygon]:
+    """A dense field, often with a tall wall across the middle that forces long detours
+    out of a narrow equilateral space, where the other obstacles may block them."""
+    obstacles = draw(dense_fields)
+    if draw(st.integers(0, 3)):
+        x0 = draw(st.integers(5, 10))
+        wall = box(x0, draw(st.integers(-6, 6)), x0 + draw(st.integers(1, 2)),
+                   draw(st.integers(10, GRID + 6)))
+        obstacles.insert(draw(st.integers(0, len(obstacles))), wall)
+    return obstacles
+float_fields = st.lists(float_convex(), min_size=0, max_size=6)
+
+
+@st.composite
+def grid_region(draw):
+    """None, or a box with integer notches cut into its edges and integer holes."""
+    if draw(st.booleans()):
+        return None
+    region = box(-1, -1, GRID + 1, GRID + 1)
+    cuts = []
+    for _ in range(draw(st.integers(0, 2))):  # notches across the outline
+        side = draw(st.integers(0, 3))
+        a = draw(st.integers(0, GRID - 3))
+        w, depth = draw(st.integers(1, 4)), draw(st.integers(1, 5))
+        if side == 0:
+            cuts.append(box(a, -2, a + w, -1 + depth))
+        elif side == 1:
+            cuts.append(box(a, GRID + 1 - depth, a + w, GRID + 2))
+        elif side == 2:
+            cuts.append(box(-2, a, -1 + depth, a + w))
+        else:
+            cuts.append(box(GRID + 1 - depth, a, GRID + 2, a + w))
+    for _ in range(draw(st.integers(0, 2))):  # holes
+        x0, y0 = draw(st.integers(0, GRID - 2)), draw(st.integers(0, GRID - 2))
+        cuts.append(box(x0, y0, x0 + draw(st.integers(1, 3)), y0 + draw(st.integers(1, 3))))
+    if cuts:
+        region = region.difference(shapely.union_all(cuts))
+    return region
+
+
+point = st.tuples(st.integers(-1, GRID + 1), st.integers(-1, GRID + 1))
+
+
+def _check_found(result, start, goal, obstacles, region) -> None:
+    assert_valid_path(result, start, goal, obstacles, region)
+    assert result.length >= math.dist(start, goal) - 1e-9
+
+
+def _compare_methods(start, goal, obstacles, region, rho, rho_step) -> None:
+    vg = plan(start, goal, obstacles, method="vg", region=region)
+    esovg = plan(start, goal, obstacles, method="esovg", rho=rho, rho_step=rho_step,
+                 region=region)
+    add = plan(start, goal, obstacles, method="esovg-add", rho=rho, region=region)
+    event(f"status: {vg.status.value}")
+    event(f"esovg widened: {esovg.widenings > 0}")
+    for result in (vg, esovg, add):
+        assert result.found == (result.status is PlanStatus.FOUND)
+        assert result.status is vg.status
+        assert 0 <= result.considered <= result.total == len(obstacles)
+        assert not result.path.flags.writeable
+        if result.found:
+            assert math.isclose(result.length, vg.length, rel_tol=1e-9, abs_tol=1e-12)
+            _check_found(result, start, goal, obstacles, region)
+        else:
+            assert result.length == math.inf
+            assert result.path.shape == (0, 2)
+    if vg.status in (PlanStatus.FOUND, PlanStatus.NO_PATH) and start != goal:
+        assert rho <= esovg.rho <= 90.0
+        assert esovg.widenings >= 0
+        if region is None:
+            assert vg.considered == vg.total
+
+
+@settings(max_examples=200, **SETTINGS)
+@given(
+    obstacles=grid_fields,
+    region=grid_region(),
+    start=point,
+    goal=point,
+    rho=st.floats(5, 60),
+    rho_step=st.floats(1, 20),
+)
+def test_esovg_equals_vg_on_grid(obstacles, region, start, goal, rho, rho_step) -> None:
+    _compare_methods(start, goal, obstacles, region, rho, rho_step)
+
+
+@settings(max_examples=200, **SETTINGS)
+@given(
+    obstacles=walled_fields(),
+    region=grid_region(),
+    y0=st.integers(-1, GRID + 1),
+    y1=st.integers(-1, GRID + 1),
+    rho=st.floats(5, 60),
+    rho_step=st.floats(1, 20),
+)
+def test_esovg_equals_vg_across_dense_field(obstacles, region, y0, y1, rho, rho_step) -> None:
+    """Start and goal on opposite sides of a crowded field: ESOVG usually has to widen."""
+    _compare_methods((-1, y0), (GRID + 1, y1), obstacles, region, rho, rho_step)
+
+
+@settings(max_examples=120, **SETTINGS)
+@given(
+    obstacles=float_fields,
+    start=st.tuples(st.floats(-2, GRID + 2), st.floats(-2, GRID + 2)),
+    goal=st.tuples(st.floats(-2, GRID + 2), st.floats(-2, GRID + 2)),
+    rho=st.floats(5, 60),
+    rho_step=st.floats(1, 20),
+)
+def test_esovg_equals_vg_float_convex(obstacles, start, goal, rho, rho_step) -> None:
+    _compare_methods(start, goal, obstacles, None, rho, rho_step)
+
+
+@settings(max_examples=40, **SETTINGS)
+@given(
+    obstacles=st.lists(grid_box(), min_size=2, max_size=6),
+    start=point,
+    goal=point,
+)
+def test_wide_open_field_is_found(obstacles, start, goal) -> None:
+    """Boxes far away from a start and goal outside the grid never block them completely."""
+    start = (start[0] - 40, start[1])
+    goal = (goal[0] + 40, goal[1])
+    for method in METHODS:
+        result = plan(start, goal, obstacles, method=method)
+        assert result.found
+        _check_found(result, start, goal, obstacles, None)
+
+
+def _transform(geom, a, b, d, e, xoff, yoff):
+    return None if geom is None else affine_transform(geom, [a, b, d, e, xoff, yoff])
+
+
+def _map_point(p, a, b, d, e, xoff, yoff):
+    return (a * p[0] + b * p[1] + xoff, d * p[0] + e * p[1] + yoff)
+
+
+@settings(max_examples=60, **SETTINGS)
+@given(
+    obstacles=grid_fields,
+    region=grid_region(),
+    start=point,
+    goal=point,
+    turns=st.integers(0, 3),
+    shift=st.tuples(st.integers(-50, 50), st.integers(-50, 50)),
+    method=st.sampled_from(METHODS),
+)
+def test_translation_rotation_invariance(obstacles, region, start, goal, turns, shift, method):
+    """Integer translations and quarter turns are exact on the grid: same status, length."""
+    c, s = [(1, 0), (0, 1), (-1, 0), (0, -1)][turns]
+    matrix = (c, -s, s, c, shift[0], shift[1])
+    base = plan(start, goal, obstacles, method=method, region=region)
+    moved_obstacles = [_transform(o, *matrix) for o in obstacles]
+    moved_region = _transform(region, *matrix)
+    moved_start, moved_goal = _map_point(start, *matrix), _map_point(goal, *matrix)
+    moved = plan(moved_start, moved_goal, moved_obstacles, method=method, region=moved_region)
+    assert moved.status is base.status
+    if base.found:
+        assert math.isclose(moved.length, base.length, rel_tol=1e-9, abs_tol=1e-12)
+        _check_found(moved, moved_start, moved_goal, moved_obstacles, moved_region)
+
+
+@settings(max_examples=60, **SETTINGS)
+@given(obstacles=st.lists(grid_obstacle, min_size=1, max_size=7), start=point, goal=point)
+def test_removing_an_obstacle_never_lengthens(obstacles, start, goal) -> None:
+    """Fewer obstacles leave more free space: the shortest path can only get shorter."""
+    full = plan(start, goal, obstacles, method="vg")
+    fewer = plan(start, goal, obstacles[:-1], method="vg")
+    if full.found:
+        assert fewer.found
+        assert fewer.length <= full.length * (1 + 1e-12) + 1e-12
+
+
+@settings(max_examples=60, **SETTINGS)
+@given(obstacles=grid_fields, region=grid_region(), start=point, goal=point,
+       method=st.sampled_from(METHODS))
+def test_reversal_symmetry(obstacles, region, start, goal, method) -> None:
+    forward = plan(start, goal, obstacles, method=method, region=region)
+    backward = plan(goal, start, obstacles, method=method, region=region)
+    assert forward.found == backward.found
+    if forward.found:
+        assert math.isclose(forward.length, backward.length, rel_tol=1e-9, abs_tol=1e-12)
+    elif forward.status is PlanStatus.NO_PATH:
+        assert backward.status is PlanStatus.NO_PATH
