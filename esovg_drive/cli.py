@@ -12,7 +12,9 @@ def _int_list(text: str) -> tuple[int, ...]:
     try:
         return tuple(int(x) for x in text.split(",") if x.strip())
     except ValueError as exc:
-        raise argparse.ArgumentTypeError(f"expected comma-separated integers, got {text!r}") from exc
+        raise argparse.ArgumentTypeError(
+            f"expected comma-separated integers, got {text!r}"
+        ) from exc
 
 
 def _float_list(text: str) -> tuple[float, ...]:
@@ -23,19 +25,37 @@ def _float_list(text: str) -> tuple[float, ...]:
 
 
 def _add_static_args(p: argparse.ArgumentParser) -> None:
-    p.add_argument("--quick", action="store_true",
-                   help="small version: 15, 60 and 150 obstacles, 2 seeds (a few minutes)")
-    p.add_argument("--sizes", type=_int_list, default=None,
-                   help="obstacle counts, comma-separated (default: the paper's 15..150)")
+    p.add_argument(
+        "--quick",
+        action="store_true",
+        help="small version: 15, 60 and 150 obstacles, 2 seeds (a few minutes)",
+    )
+    p.add_argument(
+        "--sizes",
+        type=_int_list,
+        default=None,
+        help="obstacle counts, comma-separated (default: the paper's 15..150)",
+    )
     p.add_argument("--seeds", type=int, default=None, help="scenes per size (default 5)")
-    p.add_argument("--rhos", type=_float_list, default=(20.0, 30.0, 40.0),
-                   help="opening angles in degrees (default 20,30,40)")
+    p.add_argument(
+        "--rhos",
+        type=_float_list,
+        default=(20.0, 30.0, 40.0),
+        help="opening angles in degrees (default 20,30,40)",
+    )
     p.add_argument("--rho-step", type=float, default=5.0, help="widening step in degrees")
     p.add_argument("--repeats", type=int, default=3, help="timed runs per method and scene")
-    p.add_argument("--no-peers", action="store_true",
-                   help="skip pyvisgraph and extremitypathfinder even if installed")
-    p.add_argument("--out", type=Path, default=Path("results/bench-static"),
-                   help="output folder (default results/bench-static)")
+    p.add_argument(
+        "--no-peers",
+        action="store_true",
+        help="skip pyvisgraph and extremitypathfinder even if installed",
+    )
+    p.add_argument(
+        "--out",
+        type=Path,
+        default=Path("results/bench-static"),
+        help="output folder (default results/bench-static)",
+    )
     p.add_argument("--no-progress", action="store_true", help="hide the progress bar")
 
 
@@ -61,12 +81,17 @@ def _run_static(args: argparse.Namespace) -> int:
         print(f"esovg-drive: {exc}", file=sys.stderr)
         return 2
     if not settings.peers and not args.no_peers:
-        print("note: no peers installed; `pip install \"esovg-drive[bench]\"` adds pyvisgraph "
-              "and extremitypathfinder", file=sys.stderr)
+        print(
+            'note: no peers installed; `pip install "esovg-drive[bench]"` adds pyvisgraph '
+            "and extremitypathfinder",
+            file=sys.stderr,
+        )
     report = run_static(settings, args.out, progress=not args.no_progress)
     print(report.summary)
-    print(f"wrote {report.csv_path}, {report.table_path}, {report.header_path}, "
-          + ", ".join(str(p) for p in report.plots))
+    print(
+        f"wrote {report.csv_path}, {report.table_path}, {report.header_path}, "
+        + ", ".join(str(p) for p in report.plots)
+    )
     return 0 if report.mismatches == 0 else 1
 
 
@@ -82,8 +107,12 @@ def build_parser() -> argparse.ArgumentParser:
         "static", help="the paper's Tables 2-3 and Figures 4-5, with peers, on random fields"
     )
     _add_static_args(static)
-    bench.add_argument("--out", type=Path, default=Path("results/bench"),
-                       help="output folder of the quick run (default results/bench)")
+    bench.add_argument(
+        "--out",
+        type=Path,
+        default=Path("results/bench"),
+        help="output folder of the quick run (default results/bench)",
+    )
     bench.add_argument("--no-progress", action="store_true", help="hide the progress bar")
     return parser
 

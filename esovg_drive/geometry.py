@@ -34,7 +34,9 @@ def as_point(value: Any, name: str) -> FloatArray:
     try:
         point = np.asarray(value, dtype=np.float64)
     except (TypeError, ValueError) as exc:
-        raise InvalidInputError(f"{name}: expected an (x, y) pair of numbers, got {value!r}") from exc
+        raise InvalidInputError(
+            f"{name}: expected an (x, y) pair of numbers, got {value!r}"
+        ) from exc
     if point.shape != (2,):
         raise InvalidInputError(f"{name}: expected an (x, y) pair, got shape {point.shape}")
     if not np.all(np.isfinite(point)):
@@ -284,8 +286,19 @@ def build_rings(obstacles: Sequence[Polygon], region: Polygon | MultiPolygon | N
     if not geoms:
         empty_f = np.zeros((0, 2))
         empty_i = np.zeros(0, dtype=np.intp)
-        return Rings(empty_f, empty_i, empty_i, np.zeros(0, np.int8), empty_i, empty_i,
-                     empty_i, np.zeros((0, 4)), empty_i, empty_i, np.zeros(0, dtype=bool))
+        return Rings(
+            empty_f,
+            empty_i,
+            empty_i,
+            np.zeros(0, np.int8),
+            empty_i,
+            empty_i,
+            empty_i,
+            np.zeros((0, 4)),
+            empty_i,
+            empty_i,
+            np.zeros(0, dtype=bool),
+        )
     rings, ring_geom = shapely.get_rings(geoms, return_index=True)
     coords, coord_ring = shapely.get_coordinates(rings, return_index=True)
     # Drop each ring's closing vertex.

@@ -13,7 +13,7 @@ from __future__ import annotations
 import math
 import time
 from dataclasses import dataclass, field
-from enum import Enum
+from enum import StrEnum
 from typing import Any
 
 import numpy as np
@@ -41,7 +41,7 @@ from esovg_drive.visibility import blocking_pairs, visible_pairs
 METHODS = ("esovg", "esovg-add", "vg")
 
 
-class PlanStatus(str, Enum):
+class PlanStatus(StrEnum):
     """Why a plan ended: a path was found, or the reason it could not be."""
 
     FOUND = "found"
@@ -315,12 +315,24 @@ def plan(
 
     full = np.ones(n_merged, dtype=bool)
     if problem.status is not None:
-        return result(problem.status, None, rho if method != "vg" else 90.0, np.zeros(n_merged, bool), 0,
-                      PlanTimings(prepare_s=time.perf_counter() - t0))
+        return result(
+            problem.status,
+            None,
+            rho if method != "vg" else 90.0,
+            np.zeros(n_merged, bool),
+            0,
+            PlanTimings(prepare_s=time.perf_counter() - t0),
+        )
     if np.array_equal(start_xy, goal_xy):
         trivial = _Graph(np.array([start_xy, goal_xy]), 0.0, 2, 1, 0.0, 0.0)
-        return result(PlanStatus.FOUND, trivial, rho if method != "vg" else 90.0,
-                      np.zeros(n_merged, bool), 0, PlanTimings(prepare_s=t_prepare))
+        return result(
+            PlanStatus.FOUND,
+            trivial,
+            rho if method != "vg" else 90.0,
+            np.zeros(n_merged, bool),
+            0,
+            PlanTimings(prepare_s=t_prepare),
+        )
 
     if method == "vg":
         graph = _shortest_path(problem, full)

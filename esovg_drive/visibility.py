@@ -55,9 +55,7 @@ def _in_pinch(rings: Rings, e: int, ux: float, uy: float) -> bool:
     return bool(forbidden_ccw[int(np.argmin(ccw_angle))])
 
 
-def _in_wedge(
-    rings: Rings, e: IntArray, ux: FloatArray, uy: FloatArray
-) -> NDArray[np.bool_]:
+def _in_wedge(rings: Rings, e: IntArray, ux: FloatArray, uy: FloatArray) -> NDArray[np.bool_]:
     """Whether direction ``u`` from vertex ``e`` points strictly into the forbidden side."""
     inside = _in_single_wedge(rings, e, ux, uy)
     for k in np.flatnonzero(rings.shared[e]).tolist():
@@ -77,9 +75,7 @@ def _in_single_wedge(
     return np.where(convex, (c_out > 0) & (c_back > 0), (c_out > 0) | (c_back > 0))
 
 
-def _candidate_pairs(
-    p: FloatArray, q: FloatArray, rings: Rings
-) -> tuple[IntArray, IntArray]:
+def _candidate_pairs(p: FloatArray, q: FloatArray, rings: Rings) -> tuple[IntArray, IntArray]:
     """(segment, group) pairs whose bounding boxes meet and whose group box the line touches."""
     n_groups = len(rings.group_box)
     if n_groups == 0 or len(p) == 0:
@@ -160,9 +156,7 @@ def _blocking(
     return blocked
 
 
-def blocking_pairs(
-    p: FloatArray, q: FloatArray, rings: Rings
-) -> tuple[IntArray, IntArray]:
+def blocking_pairs(p: FloatArray, q: FloatArray, rings: Rings) -> tuple[IntArray, IntArray]:
     """All (segment, edge) pairs where edge or vertex ``e`` blocks segment ``p[m] q[m]``.
 
     ``p`` and ``q`` are ``(M, 2)`` arrays of segment endpoints, none of them inside the
@@ -174,7 +168,9 @@ def blocking_pairs(
     if len(seg) == 0:
         return np.zeros(0, np.intp), np.zeros(0, np.intp)
     sizes = rings.group_stop[grp] - rings.group_start[grp]
-    bounds = np.searchsorted(np.cumsum(sizes), np.arange(BATCH_PAIRS, int(sizes.sum()), BATCH_PAIRS))
+    bounds = np.searchsorted(
+        np.cumsum(sizes), np.arange(BATCH_PAIRS, int(sizes.sum()), BATCH_PAIRS)
+    )
     for sg, gg in zip(np.split(seg, bounds), np.split(grp, bounds), strict=True):
         m, e = _expand_groups(sg, gg, rings)
         hit = _blocking(p, q, m, e, rings)
@@ -194,7 +190,7 @@ def segments_blocked(p: FloatArray, q: FloatArray, rings: Rings) -> NDArray[np.b
 def tangent_at(
     x: FloatArray, prev_pt: FloatArray, next_pt: FloatArray, ux: FloatArray, uy: FloatArray
 ) -> NDArray[np.bool_]:
-    """Whether the line through vertex ``x`` with direction ``u`` leaves both neighbours on one side.
+    """Whether the line through vertex ``x`` along ``u`` has both ring neighbours on one side.
 
     A shortest path that bends at a vertex runs along such supporting lines on both sides
     of it, so segments that are not tangent at an intermediate path vertex can be dropped.

@@ -56,8 +56,22 @@ def test_peers_agree_with_us_on_small_fields(tmp_path: Path) -> None:
 
 
 def test_cli_bench_static(tmp_path: Path, capsys: pytest.CaptureFixture[str]) -> None:
-    code = main(["bench", "static", "--sizes", "5", "--seeds", "1", "--repeats", "1",
-                 "--no-peers", "--no-progress", "--out", str(tmp_path)])
+    code = main(
+        [
+            "bench",
+            "static",
+            "--sizes",
+            "5",
+            "--seeds",
+            "1",
+            "--repeats",
+            "1",
+            "--no-peers",
+            "--no-progress",
+            "--out",
+            str(tmp_path),
+        ]
+    )
     assert code == 0
     out = capsys.readouterr().out
     assert "Table 3" in out and "all methods agree" in out

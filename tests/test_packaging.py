@@ -11,8 +11,12 @@ from pathlib import Path
 
 import pytest
 
-CORE_MODULES = ["esovg_drive.geometry", "esovg_drive.visibility", "esovg_drive.search",
-                "esovg_drive.planner"]
+CORE_MODULES = [
+    "esovg_drive.geometry",
+    "esovg_drive.visibility",
+    "esovg_drive.search",
+    "esovg_drive.planner",
+]
 
 
 def test_core_does_not_import_the_simulator() -> None:
@@ -42,7 +46,8 @@ def test_console_script_from_another_directory(tmp_path: Path) -> None:
     exe = shutil.which("esovg-drive")
     if exe is None:
         pytest.skip("the package is not installed (no esovg-drive on PATH)")
-    proc = subprocess.run([exe, "bench", "static", "--help"], cwd=tmp_path,
-                          capture_output=True, text=True)
+    proc = subprocess.run(
+        [exe, "bench", "static", "--help"], cwd=tmp_path, capture_output=True, text=True
+    )
     assert proc.returncode == 0
     assert "--sizes" in proc.stdout

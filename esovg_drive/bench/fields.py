@@ -28,8 +28,10 @@ class Scene:
 
     def vertices(self) -> list[FloatArray]:
         """Each obstacle's outline as an ``(N, 2)`` array, counter-clockwise, not closed."""
-        return [np.asarray(shapely.geometry.polygon.orient(p).exterior.coords)[:-1]
-                for p in self.obstacles]
+        return [
+            np.asarray(shapely.geometry.polygon.orient(p).exterior.coords)[:-1]
+            for p in self.obstacles
+        ]
 
 
 def _convex_polygon(rng: np.random.Generator, centre: FloatArray, radius: float) -> Polygon:

@@ -32,7 +32,9 @@ def _cpu_model() -> str:
     return platform.processor() or platform.machine()
 
 
-def machine_header(settings: Mapping[str, Any], extra_packages: Sequence[str] = ()) -> dict[str, Any]:
+def machine_header(
+    settings: Mapping[str, Any], extra_packages: Sequence[str] = ()
+) -> dict[str, Any]:
     """Host, CPU, Python and library versions (GEOS included), the time and ``settings``."""
     import numpy
     import shapely

@@ -21,7 +21,12 @@ from tqdm import tqdm
 
 from esovg_drive.bench.fields import Scene, random_field
 from esovg_drive.bench.peers import PEERS, available_peers
-from esovg_drive.bench.records import RowWriter, machine_header, write_json_atomic, write_text_atomic
+from esovg_drive.bench.records import (
+    RowWriter,
+    machine_header,
+    write_json_atomic,
+    write_text_atomic,
+)
 from esovg_drive.planner import plan
 
 #: The paper's MATLAB results: obstacles -> seconds at rho = 20, 30, 40 (Table 2).
@@ -53,9 +58,24 @@ FULL_SIZES = (15, 30, 45, 60, 75, 90, 105, 120, 150)
 QUICK_SIZES = (15, 60, 150)
 
 FIELDS = (
-    "n_obstacles", "seed", "method", "rho_deg", "time_s", "length", "found", "considered",
-    "total", "widenings", "n_nodes", "n_edges", "prepare_s", "filter_s", "graph_s",
-    "search_s", "validate_s", "length_matches_vg",
+    "n_obstacles",
+    "seed",
+    "method",
+    "rho_deg",
+    "time_s",
+    "length",
+    "found",
+    "considered",
+    "total",
+    "widenings",
+    "n_nodes",
+    "n_edges",
+    "prepare_s",
+    "filter_s",
+    "graph_s",
+    "search_s",
+    "validate_s",
+    "length_matches_vg",
 )
 
 
@@ -91,8 +111,14 @@ def _time_plan(scene: Scene, method: str, rho: float, settings: StaticSettings) 
     result = None
     for _ in range(settings.repeats):
         t0 = time.perf_counter()
-        result = plan(scene.start, scene.goal, scene.obstacles, method=method, rho=rho,
-                      rho_step=settings.rho_step_deg)
+        result = plan(
+            scene.start,
+            scene.goal,
+            scene.obstacles,
+            method=method,
+            rho=rho,
+            rho_step=settings.rho_step_deg,
+        )
         times.append(time.perf_counter() - t0)
     assert result is not None
     t = result.timings
@@ -134,9 +160,16 @@ def scene_rows(scene: Scene, settings: StaticSettings) -> list[dict[str, Any]]:
     if scene.n_obstacles <= settings.peer_max_obstacles:
         for name in settings.peers:
             peer = PEERS[name][1](scene)
-            rows.append({"method": name, "rho_deg": "", "time_s": peer.time_s,
-                         "length": peer.length, "found": math.isfinite(peer.length),
-                         "total": scene.n_obstacles})
+            rows.append(
+                {
+                    "method": name,
+                    "rho_deg": "",
+                    "time_s": peer.time_s,
+                    "length": peer.length,
+                    "found": math.isfinite(peer.length),
+                    "total": scene.n_obstacles,
+                }
+            )
     vg_length = rows[0]["length"]
     for row in rows:
         row.update(n_obstacles=scene.n_obstacles, seed=scene.seed)
@@ -176,14 +209,24 @@ def markdown_tables(rows: Sequence[dict[str, Any]], settings: StaticSettings) ->
     """Tables 2 and 3 of the paper, ours next to theirs, and the peers, as markdown."""
     t = _median_by(rows, "time_s")
     length = _median_by(rows, "length")
-    considered = _median_by([r for r in rows if r.get("considered") not in (None, "")], "considered")
+    considered = _median_by(
+        [r for r in rows if r.get("considered") not in (None, "")], "considered"
+    )
     sizes = sorted({int(r["n_obstacles"]) for r in rows})
     rhos = [str(r) for r in settings.rhos_deg]
     out = [f"Medians over {len(settings.seeds)} seeds; all times in milliseconds.", ""]
-    out.append("**Table 2: ESOVG computation time at each opening angle (paper's MATLAB time in brackets)**")
+    out.append(
+        "**Table 2: ESOVG computation time at each opening angle "
+        "(paper's MATLAB time in brackets)**"
+    )
     out.append("")
-    out.append("| Number of obstacles | " + " | ".join(f"rho={float(r):g}°" for r in rhos)
-               + " | considered at " + " / ".join(f"{float(r):g}°" for r in rhos) + " |")
+    out.append(
+        "| Number of obstacles | "
+        + " | ".join(f"rho={float(r):g}°" for r in rhos)
+        + " | considered at "
+        + " / ".join(f"{float(r):g}°" for r in rhos)
+        + " |"
+    )
     out.append("|---" * (len(rhos) + 2) + "|")
     for n in sizes:
         cells = []
@@ -197,8 +240,10 @@ def markdown_tables(rows: Sequence[dict[str, Any]], settings: StaticSettings) ->
     r0 = rhos[0]
     out.append(f"**Table 3: conventional VG versus ESOVG at rho={float(r0):g}°**")
     out.append("")
-    out.append("| No of obstacles | VG time | VG path length | ESOVG time | ESOVG path length "
-               "| Improvement rate (%) | paper's rate (%) |")
+    out.append(
+        "| No of obstacles | VG time | VG path length | ESOVG time | ESOVG path length "
+        "| Improvement rate (%) | paper's rate (%) |"
+    )
     out.append("|---|---|---|---|---|---|---|")
     for n in sizes:
         vg_t, es_t = t.get((n, "vg", "")), t.get((n, "esovg", r0))
@@ -214,8 +259,11 @@ def markdown_tables(rows: Sequence[dict[str, Any]], settings: StaticSettings) ->
     out.append("")
     out.append("**All methods on the same scenes (median time)**")
     out.append("")
-    out.append("| No of obstacles | " + " | ".join(
-        m if not r else f"{m} {float(r):g}°" for m, r in methods) + " |")
+    out.append(
+        "| No of obstacles | "
+        + " | ".join(m if not r else f"{m} {float(r):g}°" for m, r in methods)
+        + " |"
+    )
     out.append("|---" * (len(methods) + 1) + "|")
     for n in sizes:
         out.append(f"| {n} | " + " | ".join(_fmt_s(t.get((n, m, r))) for m, r in methods) + " |")
@@ -242,8 +290,14 @@ def target_ratios(rows: Sequence[dict[str, Any]], settings: StaticSettings) -> l
     ]
     for peer in settings.peers:
         checks.append(((peer, ""), ("esovg", r0), f"{peer} / ESOVG (target >= 50)", -50.0))
-        checks.append(((peer, ""), ("vg", ""), f"{peer} / our VG (target >= 5)" if peer == "pyvisgraph"
-                       else f"{peer} / our VG", -5.0 if peer == "pyvisgraph" else None))
+        checks.append(
+            (
+                (peer, ""),
+                ("vg", ""),
+                f"{peer} / our VG (target >= 5)" if peer == "pyvisgraph" else f"{peer} / our VG",
+                -5.0 if peer == "pyvisgraph" else None,
+            )
+        )
     for num, den, label, target in checks:
         value = ratio(num, den)
         if value is None:
@@ -266,8 +320,12 @@ def _plots(rows: Sequence[dict[str, Any]], settings: StaticSettings, out: Path) 
     sizes = sorted({int(r["n_obstacles"]) for r in rows})
     fig4, ax = plt.subplots(figsize=(6, 4))
     for r in settings.rhos_deg:
-        ax.plot(sizes, [t.get((n, "esovg", str(r)), math.nan) * 1e3 for n in sizes], "o-",
-                label=f"ESOVG rho={r:g}°")
+        ax.plot(
+            sizes,
+            [t.get((n, "esovg", str(r)), math.nan) * 1e3 for n in sizes],
+            "o-",
+            label=f"ESOVG rho={r:g}°",
+        )
     ax.set_xlabel("number of obstacles")
     ax.set_ylabel("computation time (ms)")
     ax.set_title("ESOVG at different opening angles (cf. paper Fig. 4)")
@@ -280,8 +338,11 @@ def _plots(rows: Sequence[dict[str, Any]], settings: StaticSettings, out: Path) 
 
     fig5, ax = plt.subplots(figsize=(6, 4))
     r0 = str(settings.rhos_deg[0])
-    series = [("vg", "", "our full VG"), ("esovg", r0, f"ESOVG rho={float(r0):g}°"),
-              ("esovg-add", r0, "ESOVG (add colliding)")]
+    series = [
+        ("vg", "", "our full VG"),
+        ("esovg", r0, f"ESOVG rho={float(r0):g}°"),
+        ("esovg-add", r0, "ESOVG (add colliding)"),
+    ]
     series += [(p, "", p) for p in settings.peers]
     for m, r, label in series:
         ys = [t.get((n, m, r), math.nan) * 1e3 for n in sizes]
@@ -319,10 +380,12 @@ def run_static(settings: StaticSettings, out: Path, progress: bool = True) -> St
     table = markdown_tables(rows, settings)
     mismatches = sum(1 for r in rows if not r["length_matches_vg"])
     ratios = target_ratios(rows, settings)
-    summary = table + "\n" + "\n".join(ratios) + "\n" + (
-        f"Path lengths: {'all methods agree on every scene' if mismatches == 0 else f'{mismatches} rows DIFFER from VG'}"
-        "\n"
+    agree = (
+        "all methods agree on every scene"
+        if mismatches == 0
+        else f"{mismatches} rows DIFFER from VG"
     )
+    summary = table + "\n" + "\n".join(ratios) + f"\nPath lengths: {agree}\n"
     table_path = out / "static.md"
     write_text_atomic(table_path, summary)
     plots = _plots(rows, settings, out)
