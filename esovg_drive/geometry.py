@@ -159,18 +159,25 @@ def equilateral_space(start: FloatArray, goal: FloatArray, rho_deg: float) -> Fl
     return np.array([start, c1, goal, c2])
 
 
-def merge_overlapping(polygons: Sequence[Polygon | MultiPolygon]) -> tuple[list[Polygon], IntArray]:
+def merge_overlapping(
+    polygons: Sequence[Polygon | MultiPolygon],
+) -> tuple[list[Polygon], IntArray, shapely.STRtree | None]:
     """Merge obstacles that overlap or touch; return the merged polygons and their sources.
 
-    Returns ``(merged, source)``: ``merged`` holds plain polygons (holes allowed) whose
-    interiors are pairwise disjoint, and ``source[i]`` is the index in ``merged`` of the
-    piece that input obstacle ``i`` belongs to (a MultiPolygon input maps to its first piece).
+    Returns ``(merged, source, tree)``: ``merged`` holds plain polygons (holes allowed)
+    whose interiors are pairwise disjoint, ``source[i]`` is the index in ``merged`` of the
+    piece that input obstacle ``i`` belongs to (a MultiPolygon input maps to one of its
+    pieces), and ``tree`` is an ``STRtree`` over ``merged`` (``None`` when empty).
     """
     n = len(polygons)
     if n == 0:
-        return [], np.zeros(0, dtype=np.intp)
+        return [], np.zeros(0, dtype=np.intp), None
     tree = shapely.STRtree(polygons)
     left, right = tree.query(polygons, predicate="intersects")
+    distinct = left != right
+    plain = all(isinstance(p, Polygon) for p in polygons)
+    if plain and not distinct.any():
+        return list(polygons), np.arange(n, dtype=np.intp), tree
     parent = np.arange(n)
 
     def find(i: int) -> int:
@@ -179,31 +186,31 @@ def merge_overlapping(polygons: Sequence[Polygon | MultiPolygon]) -> tuple[list[
             i = int(parent[i])
         return i
 
-    for a, b in zip(left.tolist(), right.tolist(), strict=True):
-        if a != b:
-            ra, rb = find(a), find(b)
-            if ra != rb:
-                parent[max(ra, rb)] = min(ra, rb)
+    for a, b in zip(left[distinct].tolist(), right[distinct].tolist(), strict=True):
+        ra, rb = find(a), find(b)
+        if ra != rb:
+            parent[max(ra, rb)] = min(ra, rb)
     roots = np.array([find(i) for i in range(n)])
+    order = np.argsort(roots, kind="stable")
+    cuts = np.flatnonzero(np.diff(roots[order])) + 1
     merged: list[Polygon] = []
     source = np.empty(n, dtype=np.intp)
-    for root in np.unique(roots).tolist():
-        members = np.flatnonzero(roots == root)
+    for members in np.split(order, cuts):
         if len(members) == 1 and isinstance(polygons[members[0]], Polygon):
             source[members[0]] = len(merged)
             merged.append(polygons[members[0]])
             continue
         union = shapely.union_all([polygons[i] for i in members])
-        pieces = list(getattr(union, "geoms", [union]))
+        pieces = [p for p in getattr(union, "geoms", [union]) if not p.is_empty]
         first = len(merged)
-        merged.extend(p for p in pieces if isinstance(p, Polygon) and not p.is_empty)
-        for i in members:
-            # Map each member to the piece that holds a point of it (pieces of a union
-            # that touch only at points stay separate pieces).
+        merged.extend(pieces)
+        for i in members.tolist():
+            # Pieces of a union that touch only at points stay separate: map each member
+            # to the piece that holds a point of it.
             probe = polygons[i].representative_point()
             hits = [k for k, p in enumerate(pieces) if p.covers(probe)]
             source[i] = first + (hits[0] if hits else 0)
-    return merged, source
+    return merged, source, shapely.STRtree(merged)
 
 
 @dataclass(frozen=True)
@@ -267,6 +274,17 @@ class Rings:
             location=location,
             shared=_shared(location),
         )
+
+
+def point_ids(xy: FloatArray) -> IntArray:
+    """Integer id per row of ``xy``; rows with equal coordinates get equal ids."""
+    order = np.lexsort((xy[:, 1], xy[:, 0]))
+    ordered = xy[order]
+    new = np.ones(len(xy), dtype=bool)
+    new[1:] = np.any(ordered[1:] != ordered[:-1], axis=1)
+    ids = np.empty(len(xy), dtype=np.intp)
+    ids[order] = np.cumsum(new) - 1
+    return ids
 
 
 def _shared(location: IntArray) -> NDArray[np.bool_]:
@@ -340,7 +358,7 @@ def build_rings(obstacles: Sequence[Polygon], region: Polygon | MultiPolygon | N
     out_edge = coords[nxt] - coords
     in_edge = coords - coords[prv]
     turn = np.sign(in_edge[:, 0] * out_edge[:, 1] - in_edge[:, 1] * out_edge[:, 0]).astype(np.int8)
-    location = np.unique(coords, axis=0, return_inverse=True)[1].reshape(-1).astype(np.intp)
+    location = point_ids(coords)
     # Bounding-box groups of at most GROUP_SIZE consecutive edges of one ring.
     n_groups = -(-counts // GROUP_SIZE)
     g_ring = np.repeat(np.arange(len(rings)), n_groups)

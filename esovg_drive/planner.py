@@ -116,7 +116,7 @@ class _Problem:
     """Merged obstacles that lie in the region's interior: ESOVG chooses among these."""
     source: IntArray
     """Per input obstacle: its index in ``merged``, ``-1`` when it was merged into the
-    region (it meets the region's boundary), ``-2`` when it lies outside the region."""
+    region (it is flush with the region's boundary), ``-2`` when it lies outside the region."""
     rings: Rings
     usable: NDArray[np.bool_]
     """Per ring vertex: not outside the region (obstacle vertices off the region are no nodes)."""
@@ -150,18 +150,19 @@ def _prepare(
     polygons: list[Polygon | MultiPolygon],
     region: Polygon | MultiPolygon | None,
 ) -> _Problem:
-    merged, source = merge_overlapping(polygons)
-    tree = shapely.STRtree(merged) if merged else None
+    merged, source, tree = merge_overlapping(polygons)
     status = _endpoint_status(start, goal, tree, region)
     if region is not None and merged:
-        # Obstacles that meet the region's boundary become part of its outline, so that no
-        # zero-width gap between an obstacle and the region's edge is passable; obstacles
-        # wholly outside the region cannot matter.
+        # Obstacles flush with the region's boundary (sharing a piece of it) become part of
+        # its outline, so no zero-width gap between an obstacle and the region's edge is
+        # passable. Obstacles that cross the boundary stay obstacles; those wholly outside
+        # the region cannot matter.
         array = np.asarray(merged, dtype=object)
         boundary = region.boundary
         shapely.prepare(boundary)
         shapely.prepare(region)
         on_edge = shapely.intersects(boundary, array)
+        on_edge[on_edge] = shapely.relate_pattern(region, array[on_edge], "****1****")
         inside = shapely.intersects(region, array) & ~on_edge
         if on_edge.any():
             region = region.difference(shapely.union_all(array[on_edge]))

@@ -36,23 +36,27 @@ def _opposite(a: FloatArray, b: FloatArray) -> NDArray[np.bool_]:
 def _in_pinch(rings: Rings, e: int, ux: float, uy: float) -> bool:
     """Whether direction ``u`` from a point shared by several ring vertices is forbidden.
 
-    The edges at the point cut its neighbourhood into sectors. Edges leave the point with
-    the forbidden side counter-clockwise of them (outgoing edges) or clockwise of them
-    (incoming edges, reversed), so the first edge met turning clockwise from ``u``
-    decides.
+    Each polygon (a merged obstacle, or the region with all its parts) is judged on its own
+    rings at the point, and the direction is forbidden when any of them forbids it. Within
+    one polygon the edges at the point cut its neighbourhood into sectors: outgoing edges
+    have the forbidden side counter-clockwise of them, incoming edges (reversed) clockwise,
+    so the first edge met turning clockwise from ``u`` decides.
     """
     occurrences = np.flatnonzero(rings.location == rings.location[e])
     x = rings.vertex[e]
-    out = rings.vertex[rings.next_index[occurrences]] - x
-    back = rings.vertex[rings.prev_index[occurrences]] - x
-    dirs = np.concatenate([out, back])
-    forbidden_ccw = np.r_[np.ones(len(out), bool), np.zeros(len(back), bool)]
-    cross = dirs[:, 0] * uy - dirs[:, 1] * ux  # > 0: u counter-clockwise of the edge
-    dot = dirs[:, 0] * ux + dirs[:, 1] * uy
-    if np.any((cross == 0) & (dot > 0)):
-        return False  # along an edge: on the boundary
-    ccw_angle = np.mod(np.arctan2(cross, dot), 2 * np.pi)  # from the edge to u
-    return bool(forbidden_ccw[int(np.argmin(ccw_angle))])
+    for owner in np.unique(rings.owner[occurrences]).tolist():
+        own = occurrences[rings.owner[occurrences] == owner]
+        out = rings.vertex[rings.next_index[own]] - x
+        back = rings.vertex[rings.prev_index[own]] - x
+        dirs = np.concatenate([out, back])
+        cross = dirs[:, 0] * uy - dirs[:, 1] * ux  # > 0: u counter-clockwise of the edge
+        dot = dirs[:, 0] * ux + dirs[:, 1] * uy
+        if np.any((cross == 0) & (dot > 0)):
+            continue  # along an edge of this polygon: on its boundary
+        ccw_angle = np.mod(np.arctan2(cross, dot), 2 * np.pi)  # from the edge to u
+        if int(np.argmin(ccw_angle)) < len(out):
+            return True
+    return False
 
 
 def _in_wedge(rings: Rings, e: IntArray, ux: FloatArray, uy: FloatArray) -> NDArray[np.bool_]:

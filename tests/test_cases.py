@@ -167,6 +167,19 @@ CASES = [
     # Two touching obstacles, each flush with one edge: closed as well.
     Case("flush-touching-pair", (1, 2), (9, 2), [box(4, 0, 6, 2), box(4, 2, 6, 4)],
          region=box(0, 0, 10, 4), status=PlanStatus.NO_PATH),
+    # From the region's edge next to an obstacle flush with it, around the obstacle (not
+    # along the zero-width gap under it): up to (2, 2) (sqrt5), over it (4), down (sqrt5).
+    Case("flush-around", (1, 0), (7, 0), [box(2, 0, 6, 2)], region=box(0, 0, 10, 4),
+         length=2 * S5 + 4, path=[(1, 0), (2, 2), (6, 2), (7, 0)]),
+    # Start and goal both on the zero-width gap where an obstacle's edge lies on the
+    # region's edge: the gap is not passable and no free space touches them, so no path.
+    Case("endpoints-in-flush-gap", (3, 0), (5, 0), [box(2, 0, 6, 2)], region=box(0, 0, 10, 4),
+         status=PlanStatus.NO_PATH),
+    # The same round the corner of the region: box(0,0,3,2) fills the corner of
+    # box(0,0,5,3); (1, 0) and (0, 1) lie on the gaps along the two edges. (The straight
+    # segment between them crosses the obstacle's interior.)
+    Case("endpoints-in-corner-gap", (1, 0), (0, 1), [box(0, 0, 3, 2)], region=box(0, 0, 5, 3),
+         status=PlanStatus.NO_PATH),
     # A wall across the corridor region: no path.
     Case("wall-across-corridor", (1, 1), (9, 1), [box(4, -1, 6, 5)], region=CORRIDOR,
          status=PlanStatus.NO_PATH),
@@ -252,6 +265,15 @@ def _check_common(result, method: str, obstacles) -> None:
     if not result.found:
         assert result.path.shape == (0, 2)
         assert result.length == math.inf
+    else:
+        # The path's vertices are graph nodes and its segments graph edges.
+        assert result.n_nodes >= len(result.path)
+        assert result.n_edges >= len(result.path) - 1
+    timings = result.timings
+    for name in ("prepare_s", "filter_s", "graph_s", "search_s", "validate_s"):
+        assert getattr(timings, name) >= 0.0
+    assert math.isclose(timings.total_s, timings.prepare_s + timings.filter_s + timings.graph_s
+                        + timings.search_s + timings.validate_s)
 
 
 @pytest.mark.parametrize(("case", "method", "rev"), RUNS)
@@ -259,6 +281,8 @@ def test_case(case: Case, method: str, rev: bool, valid_path) -> None:
     start, goal, status, path = _oriented(case, rev)
     result = plan(start, goal, case.obstacles, method=method, region=case.region)
     _check_common(result, method, case.obstacles)
+    if result.found:  # whatever was expected, a returned path must be free
+        valid_path(result, start, goal, case.obstacles or [], case.region)
     assert result.status is status
     if status is not PlanStatus.FOUND:
         return
@@ -277,11 +301,9 @@ def test_case_agrees_with_reference(case: Case) -> None:
         assert math.isclose(length, case.length, rel_tol=1e-12, abs_tol=1e-12)
 
 
-@pytest.mark.parametrize(
-    "case", [c for c in CASES if c.name != "obstacle-outside-region"], ids=lambda c: c.name
-)
+@pytest.mark.parametrize("case", [c for c in CASES if c.region is None], ids=lambda c: c.name)
 def test_vg_considers_everything(case: Case) -> None:
-    """The full graph considers every obstacle (here none lies wholly outside the region)."""
+    """The full graph considers every obstacle (with a region: see the test below)."""
     result = plan(case.start, case.goal, case.obstacles, method="vg", region=case.region)
     if result.status in (PlanStatus.FOUND, PlanStatus.NO_PATH) and case.start != case.goal:
         n = 0 if case.obstacles is None else len(case.obstacles)

@@ -9,6 +9,7 @@ from __future__ import annotations
 
 import math
 
+import numpy as np
 import shapely
 from conftest import assert_valid_path
 from hypothesis import HealthCheck, event, given, settings
@@ -16,7 +17,7 @@ from hypothesis import strategies as st
 from shapely.affinity import affine_transform
 from shapely.geometry import Polygon, box
 
-from esovg_drive import METHODS, PlanStatus, plan
+from esovg_drive import METHODS, PlanStatus, equilateral_space, plan
 
 GRID = 16
 SETTINGS = {"deadline": None, "suppress_health_check": [HealthCheck.too_slow]}
@@ -156,8 +157,17 @@ def _compare_methods(start, goal, obstacles, region, rho, rho_step) -> None:
     if vg.status in (PlanStatus.FOUND, PlanStatus.NO_PATH) and start != goal:
         assert rho <= esovg.rho <= 90.0
         assert esovg.widenings >= 0
+        if esovg.widenings == 0:
+            assert esovg.rho == rho
         if region is None:
             assert vg.considered == vg.total
+            assert vg.considered_indices.tolist() == list(range(len(obstacles)))
+            # Every obstacle meeting the initial equilateral space is considered.
+            space = Polygon(equilateral_space(np.asarray(start, float), np.asarray(goal, float),
+                                              rho))
+            meets = {k for k, o in enumerate(obstacles) if o.intersects(space)}
+            for result in (esovg, add):
+                assert meets <= set(result.considered_indices.tolist())
 
 
 @settings(max_examples=200, **SETTINGS)
@@ -230,13 +240,18 @@ def _map_point(p, a, b, d, e, xoff, yoff):
     start=point,
     goal=point,
     turns=st.integers(0, 3),
+    mirror=st.booleans(),
     shift=st.tuples(st.integers(-50, 50), st.integers(-50, 50)),
     method=st.sampled_from(METHODS),
 )
-def test_translation_rotation_invariance(obstacles, region, start, goal, turns, shift, method):
-    """Integer translations and quarter turns are exact on the grid: same status, length."""
+def test_translation_rotation_invariance(
+    obstacles, region, start, goal, turns, mirror, shift, method
+):
+    """Integer translations, quarter turns and mirror images are exact on the grid: the
+    status and the length do not change."""
     c, s = [(1, 0), (0, 1), (-1, 0), (0, -1)][turns]
-    matrix = (c, -s, s, c, shift[0], shift[1])
+    m = -1 if mirror else 1  # mirror in the y axis after the turn
+    matrix = (m * c, -m * s, s, c, shift[0], shift[1])
     base = plan(start, goal, obstacles, method=method, region=region)
     moved_obstacles = [_transform(o, *matrix) for o in obstacles]
     moved_region = _transform(region, *matrix)
