@@ -161,7 +161,8 @@ def equilateral_space(start: FloatArray, goal: FloatArray, rho_deg: float) -> Fl
 
 def merge_overlapping(
     polygons: Sequence[Polygon | MultiPolygon],
-) -> tuple[list[Polygon], IntArray, shapely.STRtree | None]:
+    tree: shapely.STRtree | None = None,
+) -> tuple[list[Polygon], IntArray, shapely.STRtree | None, dict[int, list[int]]]:
     """Merge obstacles that overlap or touch; return the merged polygons and their sources.
 
     Returns ``(merged, source, tree)``: ``merged`` holds plain polygons (holes allowed)
@@ -171,13 +172,14 @@ def merge_overlapping(
     """
     n = len(polygons)
     if n == 0:
-        return [], np.zeros(0, dtype=np.intp), None
-    tree = shapely.STRtree(polygons)
+        return [], np.zeros(0, dtype=np.intp), None, {}
+    if tree is None:
+        tree = shapely.STRtree(polygons)
     left, right = tree.query(polygons, predicate="intersects")
     distinct = left != right
     plain = all(isinstance(p, Polygon) for p in polygons)
     if plain and not distinct.any():
-        return list(polygons), np.arange(n, dtype=np.intp), tree
+        return list(polygons), np.arange(n, dtype=np.intp), tree, {}
     parent = np.arange(n)
 
     def find(i: int) -> int:
@@ -195,6 +197,7 @@ def merge_overlapping(
     cuts = np.flatnonzero(np.diff(roots[order])) + 1
     merged: list[Polygon] = []
     source = np.empty(n, dtype=np.intp)
+    made_of: dict[int, list[int]] = {}
     for members in np.split(order, cuts):
         if len(members) == 1 and isinstance(polygons[members[0]], Polygon):
             source[members[0]] = len(merged)
@@ -204,13 +207,15 @@ def merge_overlapping(
         pieces = [p for p in getattr(union, "geoms", [union]) if not p.is_empty]
         first = len(merged)
         merged.extend(pieces)
+        for k in range(len(pieces)):
+            made_of[first + k] = members.tolist()
         for i in members.tolist():
             # Pieces of a union that touch only at points stay separate: map each member
             # to the piece that holds a point of it.
             probe = polygons[i].representative_point()
             hits = [k for k, p in enumerate(pieces) if p.covers(probe)]
             source[i] = first + (hits[0] if hits else 0)
-    return merged, source, shapely.STRtree(merged)
+    return merged, source, shapely.STRtree(merged), made_of
 
 
 @dataclass(frozen=True)
@@ -233,6 +238,9 @@ class Rings:
     group_owner : (G,) owner of each group.
     location : (E,) id of each vertex's coordinates; equal ids mean the same point.
     shared : (E,) whether another ring vertex sits at the same point (a pinch point).
+    line_start, line_end : (E, 2) the input edge that edge ``e`` lies on, in its direction.
+        Points are tested against this line: a merged outline's crossing points are
+        rounded, and a point exactly on an input edge must stay exactly on it.
     """
 
     vertex: FloatArray
@@ -246,6 +254,8 @@ class Rings:
     group_owner: IntArray
     location: IntArray
     shared: NDArray[np.bool_]
+    line_start: FloatArray
+    line_end: FloatArray
 
     @property
     def n_edges(self) -> int:
@@ -273,6 +283,8 @@ class Rings:
             group_owner=self.group_owner[group_mask],
             location=location,
             shared=_shared(location),
+            line_start=self.line_start[mask],
+            line_end=self.line_end[mask],
         )
 
 
@@ -293,8 +305,54 @@ def _shared(location: IntArray) -> NDArray[np.bool_]:
     return np.bincount(location)[location] > 1
 
 
-def build_rings(obstacles: Sequence[Polygon], region: Polygon | MultiPolygon | None) -> Rings:
-    """Rings of merged obstacles (owner = index) and of the region (owner -1)."""
+def polygon_edges(geoms: Sequence[Polygon | MultiPolygon]) -> tuple[FloatArray, FloatArray]:
+    """Start and end points, ``(M, 2)`` each, of every ring edge of ``geoms``."""
+    if not geoms:
+        return np.zeros((0, 2)), np.zeros((0, 2))
+    rings = shapely.get_rings(np.asarray(geoms, dtype=object))
+    coords, ring = shapely.get_coordinates(rings, return_index=True)
+    keep = (ring[1:] == ring[:-1]) & np.any(coords[1:] != coords[:-1], axis=1)
+    return coords[:-1][keep], coords[1:][keep]
+
+
+def _supporting_lines(
+    a: FloatArray, b: FloatArray, orig_a: FloatArray, orig_b: FloatArray
+) -> tuple[FloatArray, FloatArray]:
+    """For each edge a-b, the original edge it lies on (same direction), else a-b itself."""
+    la, lb = a.copy(), b.copy()
+    if len(orig_a) == 0 or len(a) == 0:
+        return la, lb
+    d = orig_b - orig_a
+    length = np.hypot(d[:, 0], d[:, 1])
+    tol = 1e-9 * max(1.0, float(np.abs(np.concatenate([orig_a, orig_b])).max()))
+
+    def near(p: FloatArray) -> NDArray[np.bool_]:
+        rel = p[:, None, :] - orig_a[None, :, :]
+        off = np.abs(d[None, :, 0] * rel[..., 1] - d[None, :, 1] * rel[..., 0]) / length
+        along = (rel[..., 0] * d[None, :, 0] + rel[..., 1] * d[None, :, 1]) / length
+        return (off <= tol) & (along >= -tol) & (along <= length + tol)
+
+    match = near(a) & near(b)
+    found = match.any(axis=1)
+    k = np.argmax(match, axis=1)[found]
+    la[found], lb[found] = orig_a[k], orig_b[k]
+    backwards = np.einsum("ij,ij->i", lb[found] - la[found], b[found] - a[found]) < 0
+    idx = np.flatnonzero(found)[backwards]
+    la[idx], lb[idx] = lb[idx].copy(), la[idx].copy()
+    return la, lb
+
+
+def build_rings(
+    obstacles: Sequence[Polygon],
+    region: Polygon | MultiPolygon | None,
+    originals: dict[int, tuple[FloatArray, FloatArray]] | None = None,
+) -> Rings:
+    """Rings of merged obstacles (owner = index) and of the region (owner -1).
+
+    ``originals`` maps an owner whose outline came out of a union or difference to the
+    input edges it was made of (see :func:`polygon_edges`), so that its edges are tested
+    on the input lines.
+    """
     geoms: list[Polygon] = list(obstacles)
     owners = list(range(len(obstacles)))
     if region is not None:
@@ -316,6 +374,8 @@ def build_rings(obstacles: Sequence[Polygon], region: Polygon | MultiPolygon | N
             empty_i,
             empty_i,
             np.zeros(0, dtype=bool),
+            empty_f,
+            empty_f,
         )
     rings, ring_geom = shapely.get_rings(geoms, return_index=True)
     coords, coord_ring = shapely.get_coordinates(rings, return_index=True)
@@ -359,6 +419,14 @@ def build_rings(obstacles: Sequence[Polygon], region: Polygon | MultiPolygon | N
     in_edge = coords - coords[prv]
     turn = np.sign(in_edge[:, 0] * out_edge[:, 1] - in_edge[:, 1] * out_edge[:, 0]).astype(np.int8)
     location = point_ids(coords)
+    line_start, line_end = coords, coords[nxt]
+    if originals:
+        line_start, line_end = line_start.copy(), line_end.copy()
+        for own, (orig_a, orig_b) in originals.items():
+            sel = np.flatnonzero(owner == own)
+            line_start[sel], line_end[sel] = _supporting_lines(
+                coords[sel], coords[nxt[sel]], orig_a, orig_b
+            )
     # Bounding-box groups of at most GROUP_SIZE consecutive edges of one ring.
     n_groups = -(-counts // GROUP_SIZE)
     g_ring = np.repeat(np.arange(len(rings)), n_groups)
@@ -384,4 +452,6 @@ def build_rings(obstacles: Sequence[Polygon], region: Polygon | MultiPolygon | N
         group_owner=ring_owner[g_ring],
         location=location,
         shared=_shared(location),
+        line_start=line_start,
+        line_end=line_end,
     )

@@ -32,6 +32,7 @@ from esovg_drive.geometry import (
     build_rings,
     equilateral_space,
     merge_overlapping,
+    polygon_edges,
 )
 from esovg_drive.search import astar_dense, dense_weights
 from esovg_drive.visibility import blocking_pairs, visible_pairs
@@ -128,9 +129,18 @@ class _Problem:
 def _endpoint_status(
     start: FloatArray,
     goal: FloatArray,
+    polygons: list[Polygon | MultiPolygon],
     tree: shapely.STRtree | None,
     region: Polygon | MultiPolygon | None,
+    flush_region: Polygon | MultiPolygon | None,
 ) -> PlanStatus | None:
+    """Why the start or the goal is not free, or ``None`` when both are.
+
+    Inside means in the interior of the union of the obstacles, judged on the input
+    polygons themselves (a merged outline has rounded crossing points). ``flush_region`` is
+    the region with the obstacles flush with its edge cut out: a point in such a
+    zero-width gap is inside an obstacle.
+    """
     checks = (
         (start, PlanStatus.START_IN_OBSTACLE, PlanStatus.START_OUTSIDE_REGION),
         (goal, PlanStatus.GOAL_IN_OBSTACLE, PlanStatus.GOAL_OUTSIDE_REGION),
@@ -139,7 +149,15 @@ def _endpoint_status(
         geom = shapely.Point(point)
         if region is not None and not region.covers(geom):
             return outside
-        if tree is not None and len(tree.query(geom, predicate="within")):
+        if tree is not None:
+            if len(tree.query(geom, predicate="within")):
+                return in_obstacle
+            touching = tree.query(geom, predicate="intersects")
+            if len(touching) > 1 and shapely.union_all([polygons[i] for i in touching]).contains(
+                geom
+            ):
+                return in_obstacle  # on an edge shared by touching obstacles
+        if flush_region is not None and not flush_region.covers(geom):
             return in_obstacle
     return None
 
@@ -150,8 +168,10 @@ def _prepare(
     polygons: list[Polygon | MultiPolygon],
     region: Polygon | MultiPolygon | None,
 ) -> _Problem:
-    merged, source, tree = merge_overlapping(polygons)
-    status = _endpoint_status(start, goal, tree, region)
+    input_tree = shapely.STRtree(polygons) if polygons else None
+    merged, source, tree, made_of = merge_overlapping(polygons, input_tree)
+    originals = {k: polygon_edges([polygons[i] for i in v]) for k, v in made_of.items()}
+    flush_region = None
     if region is not None and merged:
         # Obstacles flush with the region's boundary (sharing a piece of it) become part of
         # its outline, so no zero-width gap between an obstacle and the region's edge is
@@ -165,12 +185,24 @@ def _prepare(
         on_edge[on_edge] = shapely.relate_pattern(region, array[on_edge], "****1****")
         inside = shapely.intersects(region, array) & ~on_edge
         if on_edge.any():
-            region = region.difference(shapely.union_all(array[on_edge]))
+            flush_region = region.difference(shapely.union_all(array[on_edge]))
+            flush_members = np.flatnonzero(on_edge).tolist()
+            originals[-1] = polygon_edges(
+                [region] + [polygons[i] for k in flush_members for i in made_of.get(k, [])]
+                + [merged[k] for k in flush_members if k not in made_of]
+            )
         new_index = np.where(inside, np.cumsum(inside) - 1, np.where(on_edge, -1, -2))
         source = new_index[source]
-        merged = [m for m, keep in zip(merged, inside.tolist(), strict=True) if keep]
-        tree = shapely.STRtree(merged) if merged else None
-    rings = build_rings(merged, region)
+        if not inside.all():
+            originals = {
+                int(new_index[k]): v for k, v in originals.items() if k >= 0 and inside[k]
+            } | ({-1: originals[-1]} if -1 in originals else {})
+            merged = [m for m, keep in zip(merged, inside.tolist(), strict=True) if keep]
+            tree = shapely.STRtree(merged) if merged else None
+    status = _endpoint_status(start, goal, polygons, input_tree, region, flush_region)
+    if flush_region is not None:
+        region = flush_region
+    rings = build_rings(merged, region, originals)
     usable = np.ones(rings.n_edges, dtype=bool)
     if region is not None and merged:
         obstacle_vertex = np.flatnonzero(rings.owner >= 0)
@@ -295,7 +327,7 @@ def plan(
         widenings: int,
         timings: PlanTimings,
     ) -> PlanResult:
-        chosen = np.append(mask, [True, False])[problem.source]  # -1: region, -2: outside
+        chosen = np.append(mask, [False, True])[problem.source]  # -1: region, -2: outside
         considered = np.flatnonzero(chosen) if n_total else np.zeros(0, np.intp)
         found = status is PlanStatus.FOUND and graph is not None
         path = graph.path if found and graph is not None else np.zeros((0, 2))

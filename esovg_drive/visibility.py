@@ -133,9 +133,11 @@ def _blocking(
     ax, ay, bx, by = a[:, 0], a[:, 1], b[:, 0], b[:, 1]
     o_a = _cross(dx, dy, ax - px, ay - py)
     o_b = _cross(dx, dy, bx - px, by - py)
-    ex, ey = bx - ax, by - ay
-    o_p = _cross(ex, ey, px - ax, py - ay)
-    o_q = _cross(ex, ey, q[m, 0] - ax, q[m, 1] - ay)
+    # Which side of the edge the segment's endpoints lie on, against the input edge's line.
+    la = rings.line_start[e]
+    ld = rings.line_end[e] - la
+    o_p = _cross(ld[:, 0], ld[:, 1], px - la[:, 0], py - la[:, 1])
+    o_q = _cross(ld[:, 0], ld[:, 1], q[m, 0] - la[:, 0], q[m, 1] - la[:, 1])
     blocked = _opposite(o_a, o_b) & _opposite(o_p, o_q)
 
     # Vertex a on the closed segment: test the segment's direction at that contact.
@@ -151,10 +153,11 @@ def _blocking(
         blocked[k] = np.where(at_p, fwd, np.where(at_q, bwd, fwd | bwd))
 
     # An endpoint strictly inside edge a-b: the forbidden side is the half-plane left of it.
+    ex, ey = bx - ax, by - ay
     elen2 = ex * ex + ey * ey
     s_p = (px - ax) * ex + (py - ay) * ey
     s_q = (q[m, 0] - ax) * ex + (q[m, 1] - ay) * ey
-    c = _cross(ex, ey, dx, dy)
+    c = _cross(ld[:, 0], ld[:, 1], dx, dy)
     blocked |= (o_p == 0) & (s_p > 0) & (s_p < elen2) & (c > 0)
     blocked |= (o_q == 0) & (s_q > 0) & (s_q < elen2) & (c < 0)
     return blocked

@@ -34,15 +34,18 @@ def reference_plan(
     """(status, shortest length) by brute force; status as ``PlanStatus`` values."""
     union = shapely.union_all(list(obstacles)) if obstacles else Polygon()
     s, g = Point(start), Point(goal)
+    free_region = region.difference(union) if region is not None and not union.is_empty else region
     for point, name in ((s, "start"), (g, "goal")):
         if region is not None and not region.covers(point):
             return f"{name}_outside_region", math.inf
         if not union.is_empty and union.contains(point):
             return f"{name}_in_obstacle", math.inf
+        if free_region is not None and not free_region.covers(point):
+            return f"{name}_in_obstacle", math.inf  # in a zero-width gap at the region's edge
     if s.equals(g):
         return "found", 0.0
     if region is not None:
-        free = region.difference(union) if not union.is_empty else region
+        free = free_region
         vertices = _ring_vertices(free)
     else:
         free = None

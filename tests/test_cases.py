@@ -11,6 +11,7 @@ from dataclasses import dataclass, field
 
 import numpy as np
 import pytest
+import shapely
 from reference import reference_plan
 from shapely.geometry import MultiPolygon, Polygon, box
 
@@ -172,14 +173,14 @@ CASES = [
     Case("flush-around", (1, 0), (7, 0), [box(2, 0, 6, 2)], region=box(0, 0, 10, 4),
          length=2 * S5 + 4, path=[(1, 0), (2, 2), (6, 2), (7, 0)]),
     # Start and goal both on the zero-width gap where an obstacle's edge lies on the
-    # region's edge: the gap is not passable and no free space touches them, so no path.
+    # region's edge: the gap belongs to the obstacle (no free space touches them).
     Case("endpoints-in-flush-gap", (3, 0), (5, 0), [box(2, 0, 6, 2)], region=box(0, 0, 10, 4),
-         status=PlanStatus.NO_PATH),
+         status=PlanStatus.START_IN_OBSTACLE, reversed_status=PlanStatus.START_IN_OBSTACLE),
     # The same round the corner of the region: box(0,0,3,2) fills the corner of
     # box(0,0,5,3); (1, 0) and (0, 1) lie on the gaps along the two edges. (The straight
     # segment between them crosses the obstacle's interior.)
     Case("endpoints-in-corner-gap", (1, 0), (0, 1), [box(0, 0, 3, 2)], region=box(0, 0, 5, 3),
-         status=PlanStatus.NO_PATH),
+         status=PlanStatus.START_IN_OBSTACLE, reversed_status=PlanStatus.START_IN_OBSTACLE),
     # A wall across the corridor region: no path.
     Case("wall-across-corridor", (1, 1), (9, 1), [box(4, -1, 6, 5)], region=CORRIDOR,
          status=PlanStatus.NO_PATH),
@@ -313,20 +314,24 @@ def test_vg_considers_everything(case: Case) -> None:
 
 @pytest.mark.parametrize("method", METHODS)
 def test_obstacles_on_region_edge_are_considered(method: str) -> None:
-    """An obstacle across the region's edge shapes the path, so it is considered.
+    """Obstacles across or flush with the region's edge shape the path: they are considered.
 
-    Box 0 crosses the corridor's lower edge and forces the path over it; box 1 lies wholly
-    outside the corridor; box 2 floats inside the corridor on the base line.
+    In the corridor y in [0, 2] from (1, 1) to (9, 1): box 0 crosses the lower edge and
+    forces the path up to y = 1.5 over x in [4, 6]; box 1 lies wholly outside; box 2 floats
+    on the base line and is passed over at y = 1.5 too; box 3 is flush with the lower edge
+    and blocks the descent (6, 1.5) -> (9, 1) at x = 8 (y = 7/6 < 1.2), so the path bends
+    at its corner (8, 1.2).
     """
-    obstacles = [box(4, -1, 6, 1.5), box(4, 3, 6, 5), box(2, 0.5, 3, 1.5)]
+    obstacles = [box(4, -1, 6, 1.5), box(4, 3, 6, 5), box(2, 0.5, 3, 1.5), box(7, 0, 8, 1.2)]
     result = plan((1, 1), (9, 1), obstacles, method=method, region=CORRIDOR)
     assert result.found
-    # Over box 2 at y = 1.5 and over box 0 at y = 1.5: sqrt(1 + .25) + 1 + 1 + 2 + sqrt(9.25)
-    # (along y = 1.5 from (2, 1.5) to (6, 1.5)), then down to the goal.
-    expected = math.sqrt(1.25) + 4 + math.sqrt(9.25)
+    expected = math.sqrt(1.25) + 4 + math.sqrt(4.09) + math.sqrt(1.04)
     assert math.isclose(result.length, expected, rel_tol=1e-12)
+    np.testing.assert_array_equal(
+        result.path, [(1, 1), (2, 1.5), (6, 1.5), (8, 1.2), (9, 1)]
+    )
     considered = set(result.considered_indices.tolist())
-    assert {0, 2} <= considered
+    assert {0, 2, 3} <= considered
     assert result.considered == len(considered)
 
 
@@ -362,6 +367,32 @@ def test_long_wall_forces_widening(rev: bool, valid_path) -> None:
     first = plan(start, goal, WALL[:1], method="esovg", rho=20.0)
     assert first.widenings == 0
     assert first.rho == 20.0
+
+
+@pytest.mark.parametrize("method", METHODS)
+@pytest.mark.parametrize("rev", [False, True])
+def test_endpoint_exactly_on_edge_of_overlapping_obstacle(method: str, rev: bool) -> None:
+    """An endpoint exactly on an obstacle's edge is free, even where that obstacle overlaps
+    another one.
+
+    (15, 5) lies on the edge y = x - 10 of triangle T (orientation determinant exactly 0 in
+    integers) and outside the thin triangle U, which crosses T's edges at points such as
+    (17.2, 7.2) that doubles cannot represent. Along y = 5 the segment from (10, 5) meets
+    T only at (15, 5) (T lies below y = x - 10 there) and U lies above y = 7, so the path
+    is the straight segment of length 5.
+    """
+    t = Polygon([(14, 4), (18, 8), (14, 3)])
+    u = Polygon([(14, 8), (18, 7), (14, 9)])
+    assert t.touches(shapely.Point(15, 5))
+    assert t.intersects(u)
+    assert not u.intersects(shapely.Point(15, 5))
+    start, goal = ((10.0, 5.0), (15.0, 5.0))[:: -1 if rev else 1]
+    alone = plan(start, goal, [t], method=method)
+    assert alone.found
+    assert alone.length == 5.0
+    result = plan(start, goal, [t, u], method=method)
+    assert result.status is PlanStatus.FOUND
+    assert result.length == 5.0
 
 
 def test_esovg_considers_only_the_space_when_valid() -> None:

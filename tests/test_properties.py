@@ -11,8 +11,8 @@ import math
 
 import numpy as np
 import shapely
-from conftest import assert_valid_path
-from hypothesis import HealthCheck, event, given, settings
+from conftest import assert_valid_path, union_is_exact
+from hypothesis import HealthCheck, assume, event, given, settings
 from hypothesis import strategies as st
 from shapely.affinity import affine_transform
 from shapely.geometry import Polygon, box
@@ -170,7 +170,7 @@ def _compare_methods(start, goal, obstacles, region, rho, rho_step) -> None:
                 assert meets <= set(result.considered_indices.tolist())
 
 
-@settings(max_examples=200, **SETTINGS)
+@settings(max_examples=350, **SETTINGS)
 @given(
     obstacles=grid_fields,
     region=grid_region(),
@@ -183,7 +183,7 @@ def test_esovg_equals_vg_on_grid(obstacles, region, start, goal, rho, rho_step) 
     _compare_methods(start, goal, obstacles, region, rho, rho_step)
 
 
-@settings(max_examples=200, **SETTINGS)
+@settings(max_examples=350, **SETTINGS)
 @given(
     obstacles=walled_fields(),
     region=grid_region(),
@@ -197,7 +197,7 @@ def test_esovg_equals_vg_across_dense_field(obstacles, region, y0, y1, rho, rho_
     _compare_methods((-1, y0), (GRID + 1, y1), obstacles, region, rho, rho_step)
 
 
-@settings(max_examples=120, **SETTINGS)
+@settings(max_examples=200, **SETTINGS)
 @given(
     obstacles=float_fields,
     start=st.tuples(st.floats(-2, GRID + 2), st.floats(-2, GRID + 2)),
@@ -233,7 +233,7 @@ def _map_point(p, a, b, d, e, xoff, yoff):
     return (a * p[0] + b * p[1] + xoff, d * p[0] + e * p[1] + yoff)
 
 
-@settings(max_examples=60, **SETTINGS)
+@settings(max_examples=100, **SETTINGS)
 @given(
     obstacles=grid_fields,
     region=grid_region(),
@@ -248,7 +248,8 @@ def test_translation_rotation_invariance(
     obstacles, region, start, goal, turns, mirror, shift, method
 ):
     """Integer translations, quarter turns and mirror images are exact on the grid: the
-    status and the length do not change."""
+    status and the length do not change (while no union has rounded vertices)."""
+    assume(union_is_exact(obstacles))
     c, s = [(1, 0), (0, 1), (-1, 0), (0, -1)][turns]
     m = -1 if mirror else 1  # mirror in the y axis after the turn
     matrix = (m * c, -m * s, s, c, shift[0], shift[1])
@@ -263,10 +264,11 @@ def test_translation_rotation_invariance(
         _check_found(moved, moved_start, moved_goal, moved_obstacles, moved_region)
 
 
-@settings(max_examples=60, **SETTINGS)
+@settings(max_examples=100, **SETTINGS)
 @given(obstacles=st.lists(grid_obstacle, min_size=1, max_size=7), start=point, goal=point)
 def test_removing_an_obstacle_never_lengthens(obstacles, start, goal) -> None:
     """Fewer obstacles leave more free space: the shortest path can only get shorter."""
+    assume(union_is_exact(obstacles))
     full = plan(start, goal, obstacles, method="vg")
     fewer = plan(start, goal, obstacles[:-1], method="vg")
     if full.found:
@@ -274,7 +276,7 @@ def test_removing_an_obstacle_never_lengthens(obstacles, start, goal) -> None:
         assert fewer.length <= full.length * (1 + 1e-12) + 1e-12
 
 
-@settings(max_examples=60, **SETTINGS)
+@settings(max_examples=100, **SETTINGS)
 @given(obstacles=grid_fields, region=grid_region(), start=point, goal=point,
        method=st.sampled_from(METHODS))
 def test_reversal_symmetry(obstacles, region, start, goal, method) -> None:
