@@ -44,6 +44,13 @@ def _add_static_args(p: argparse.ArgumentParser) -> None:
         help="opening angles in degrees (default 20,30,40)",
     )
     p.add_argument("--rho-step", type=float, default=5.0, help="widening step in degrees")
+    p.add_argument(
+        "--layout",
+        default="uniform",
+        choices=("uniform", "corridor", "walls"),
+        help="obstacle layout: uniform (default), corridor (crowded base line) or "
+        "walls (three long walls that force detours and widening)",
+    )
     p.add_argument("--repeats", type=int, default=3, help="timed runs per method and scene")
     p.add_argument(
         "--no-peers",
@@ -76,6 +83,7 @@ def _run_static(args: argparse.Namespace) -> int:
             rho_step_deg=args.rho_step,
             repeats=args.repeats,
             peers=() if args.no_peers else tuple(available_peers()),
+            layout=args.layout,
         )
     except ValueError as exc:
         print(f"esovg-drive: {exc}", file=sys.stderr)

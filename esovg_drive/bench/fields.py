@@ -11,6 +11,8 @@ from shapely.geometry import Point, Polygon
 
 from esovg_drive.geometry import FloatArray
 
+LAYOUTS = ("uniform", "corridor", "walls")
+
 
 @dataclass(frozen=True)
 class Scene:
@@ -50,18 +52,34 @@ def random_field(
     size: float = 500.0,
     radius: tuple[float, float] = (8.0, 18.0),
     clearance: float = 2.0,
+    layout: str = "uniform",
 ) -> Scene:
     """``n_obstacles`` disjoint random convex polygons in a ``size`` x ``size`` square.
 
     Start and goal sit on the middle of the left and right sides, ``size`` apart. Obstacles
-    keep ``clearance`` from each other and from the start and goal. Deterministic in ``seed``.
+    keep ``clearance`` from each other and from the start and goal. ``layout="uniform"``
+    spreads the centres over the square; ``"corridor"`` draws their distance from the base
+    line from a normal law (sigma = size / 8), which crowds the straight route;
+    ``"walls"`` first places three long walls across the base line (at 30, 50 and 70 % of
+    the way, 4 units thick, 200 to 400 long), which force detours around their ends and make
+    ESOVG widen, then spreads the other obstacles uniformly. Deterministic in ``seed``.
     """
+    if layout not in LAYOUTS:
+        raise ValueError(f"layout: expected one of {', '.join(LAYOUTS)}, got {layout!r}")
     rng = np.random.default_rng(seed)
     start = (0.0, size / 2.0)
     goal = (size, size / 2.0)
     keep_out = [Point(start).buffer(clearance), Point(goal).buffer(clearance)]
     placed: list[Polygon] = []
     tree_geoms: list[Polygon] = []
+    if layout == "walls":
+        for frac in (0.3, 0.5, 0.7)[: max(0, n_obstacles)]:
+            half = float(rng.uniform(100.0, 200.0)) * size / 500.0
+            cy = size / 2 + float(rng.uniform(-50.0, 50.0)) * size / 500.0
+            x = frac * size
+            wall = shapely.box(x - 2.0, cy - half, x + 2.0, cy + half)
+            placed.append(wall)
+            tree_geoms.append(wall.buffer(clearance / 2.0, quad_segs=1))
     attempts = 0
     while len(placed) < n_obstacles:
         attempts += 1
@@ -69,6 +87,8 @@ def random_field(
             raise RuntimeError(f"could not place {n_obstacles} obstacles in a {size} field")
         r = float(rng.uniform(*radius))
         centre = rng.uniform(r, size - r, 2)
+        if layout == "corridor":
+            centre[1] = float(np.clip(size / 2 + rng.normal(0.0, size / 8), r, size - r))
         poly = _convex_polygon(rng, centre, r)
         if poly.area < 1e-6 or not isinstance(poly, Polygon):
             continue

@@ -19,7 +19,7 @@ from typing import Any
 
 from tqdm import tqdm
 
-from esovg_drive.bench.fields import Scene, random_field
+from esovg_drive.bench.fields import LAYOUTS, Scene, random_field
 from esovg_drive.bench.peers import PEERS, available_peers
 from esovg_drive.bench.records import (
     RowWriter,
@@ -91,6 +91,7 @@ class StaticSettings:
     peers: tuple[str, ...] = field(default_factory=lambda: tuple(available_peers()))
     peer_max_obstacles: int = 150
     field_size: float = 500.0
+    layout: str = "uniform"
 
     def __post_init__(self) -> None:
         if not self.sizes or any(n < 0 for n in self.sizes):
@@ -101,6 +102,8 @@ class StaticSettings:
             raise ValueError(f"rhos_deg: opening angles must lie in (0, 90), got {self.rhos_deg}")
         if self.repeats < 1:
             raise ValueError(f"repeats: must be at least 1, got {self.repeats}")
+        if self.layout not in LAYOUTS:
+            raise ValueError(f"layout: expected one of {', '.join(LAYOUTS)}, got {self.layout!r}")
         unknown = sorted(set(self.peers) - set(PEERS))
         if unknown:
             raise ValueError(f"peers: unknown {unknown}; choose from {sorted(PEERS)}")
@@ -214,20 +217,28 @@ def markdown_tables(rows: Sequence[dict[str, Any]], settings: StaticSettings) ->
     )
     sizes = sorted({int(r["n_obstacles"]) for r in rows})
     rhos = [str(r) for r in settings.rhos_deg]
-    out = [f"Medians over {len(settings.seeds)} seeds; all times in milliseconds.", ""]
+    out = [
+        f"Layout {settings.layout!r}; medians over {len(settings.seeds)} seeds; all times in "
+        "milliseconds.",
+        "",
+    ]
     out.append(
         "**Table 2: ESOVG computation time at each opening angle "
         "(paper's MATLAB time in brackets)**"
     )
     out.append("")
+    widen: dict[tuple[int, str], list[int]] = defaultdict(list)
+    for r in rows:
+        if r["method"] == "esovg":
+            widen[(int(r["n_obstacles"]), str(r["rho_deg"]))].append(int(r["widenings"]))
     out.append(
         "| Number of obstacles | "
         + " | ".join(f"rho={float(r):g}°" for r in rhos)
         + " | considered at "
         + " / ".join(f"{float(r):g}°" for r in rhos)
-        + " |"
+        + " | mean widenings |"
     )
-    out.append("|---" * (len(rhos) + 2) + "|")
+    out.append("|---" * (len(rhos) + 3) + "|")
     for n in sizes:
         cells = []
         for k, r in enumerate(rhos):
@@ -235,7 +246,8 @@ def markdown_tables(rows: Sequence[dict[str, Any]], settings: StaticSettings) ->
             ref = f" ({paper[k] * 1e3:.1f})" if paper and k < 3 else ""
             cells.append(_fmt_s(t.get((n, "esovg", r))) + ref)
         cons = " / ".join(f"{considered.get((n, 'esovg', r), float('nan')):g}" for r in rhos)
-        out.append(f"| {n} | " + " | ".join(cells) + f" | {cons} of {n} |")
+        wid = " / ".join(f"{statistics.mean(widen[(n, r)]):.1f}" for r in rhos if widen[(n, r)])
+        out.append(f"| {n} | " + " | ".join(cells) + f" | {cons} of {n} | {wid} |")
     out.append("")
     r0 = rhos[0]
     out.append(f"**Table 3: conventional VG versus ESOVG at rho={float(r0):g}°**")
@@ -373,7 +385,7 @@ def run_static(settings: StaticSettings, out: Path, progress: bool = True) -> St
         bar = tqdm(tasks, desc="bench static", unit="scene", disable=not progress)
         for n, seed in bar:
             bar.set_postfix(obstacles=n, seed=seed)
-            scene = random_field(n, seed, size=settings.field_size)
+            scene = random_field(n, seed, size=settings.field_size, layout=settings.layout)
             new = scene_rows(scene, settings)
             writer.write_many({k: r.get(k, "") for k in FIELDS} for r in new)
             rows.extend(new)
