@@ -188,7 +188,8 @@ def _prepare(
             flush_region = region.difference(shapely.union_all(array[on_edge]))
             flush_members = np.flatnonzero(on_edge).tolist()
             originals[-1] = polygon_edges(
-                [region] + [polygons[i] for k in flush_members for i in made_of.get(k, [])]
+                [region]
+                + [polygons[i] for k in flush_members for i in made_of.get(k, [])]
                 + [merged[k] for k in flush_members if k not in made_of]
             )
         new_index = np.where(inside, np.cumsum(inside) - 1, np.where(on_edge, -1, -2))
