@@ -103,12 +103,64 @@ def _run_static(args: argparse.Namespace) -> int:
     return 0 if report.mismatches == 0 else 1
 
 
+def _run_episodes(args: argparse.Namespace) -> int:
+    from esovg_drive.presets import PresetError, load_agent_preset, load_env_preset
+    from esovg_drive.runner import run
+
+    try:
+        env_preset = load_env_preset(args.env)
+        agent_preset = load_agent_preset(args.agent)
+    except PresetError as exc:
+        print(f"esovg-drive: {exc}", file=sys.stderr)
+        return 2
+    if args.episodes < 1:
+        print("esovg-drive: --episodes must be at least 1", file=sys.stderr)
+        return 2
+    if args.max_steps is not None and args.max_steps < 1:
+        print("esovg-drive: --max-steps must be at least 1", file=sys.stderr)
+        return 2
+    out = args.out or Path("results") / f"{env_preset.name}-{agent_preset.name}"
+    summary = run(
+        env_preset,
+        agent_preset,
+        args.episodes,
+        args.seed,
+        out,
+        progress=not args.no_progress,
+        max_steps=args.max_steps,
+    )
+    last_seed = args.seed + args.episodes - 1
+    print(f"{env_preset.name} / {agent_preset.name}, seeds {args.seed}..{last_seed}")
+    print(summary.table())
+    print(f"wrote {out / 'episodes.csv'}, {out / 'steps.csv'}, {out / 'run.json'}")
+    return 0 if summary.failed == 0 else 1
+
+
 def build_parser() -> argparse.ArgumentParser:
     parser = argparse.ArgumentParser(
         prog="esovg-drive",
         description="Exact ESOVG path planning: benchmarks and driving runs.",
     )
     sub = parser.add_subparsers(dest="command", required=True)
+    run_p = sub.add_parser("run", help="headless episodes of an agent in an environment")
+    run_p.add_argument(
+        "--env",
+        default="highway",
+        help="env preset: a name (highway, highway-dense, merge, roundabout) "
+        "or a path to a .toml file",
+    )
+    run_p.add_argument(
+        "--agent",
+        default="esovg",
+        help="agent preset: a name (esovg, vg, idm) or a path to a .toml file",
+    )
+    run_p.add_argument("--episodes", type=int, default=10, help="number of episodes (default 10)")
+    run_p.add_argument("--seed", type=int, default=0, help="seed of the first episode")
+    run_p.add_argument("--max-steps", type=int, default=None, help="cap on steps per episode")
+    run_p.add_argument(
+        "--out", type=Path, default=None, help="output folder (default results/<env>-<agent>)"
+    )
+    run_p.add_argument("--no-progress", action="store_true", help="hide the progress bar")
     bench = sub.add_parser("bench", help="benchmarks (no subcommand: a quick run of each)")
     bench_sub = bench.add_subparsers(dest="bench_command")
     static = bench_sub.add_parser(
@@ -129,6 +181,8 @@ def main(argv: Sequence[str] | None = None) -> int:
     """Entry point of the ``esovg-drive`` console script."""
     parser = build_parser()
     args = parser.parse_args(argv)
+    if args.command == "run":
+        return _run_episodes(args)
     if args.command == "bench":
         if args.bench_command == "static":
             return _run_static(args)

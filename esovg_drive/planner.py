@@ -111,63 +111,125 @@ def _readonly(array: np.ndarray) -> np.ndarray:
 
 @dataclass
 class _Problem:
-    start: FloatArray
-    goal: FloatArray
+    """Everything about the obstacles and the region that does not depend on the query."""
+
+    polygons: list[Polygon | MultiPolygon]
+    """The checked input obstacles."""
+    input_tree: shapely.STRtree | None
+    region: Polygon | MultiPolygon | None
+    """The region as given."""
+    flush_region: Polygon | MultiPolygon | None
+    """The region less the obstacles flush with its edge (``None`` when there are none)."""
     merged: list[Polygon]
     """Merged obstacles that lie in the region's interior: ESOVG chooses among these."""
     source: IntArray
     """Per input obstacle: its index in ``merged``, ``-1`` when it was merged into the
     region (it is flush with the region's boundary), ``-2`` when it lies outside the region."""
-    rings: Rings
-    usable: NDArray[np.bool_]
-    """Per ring vertex: not outside the region (obstacle vertices off the region are no nodes)."""
+    originals: dict[int, tuple[FloatArray, FloatArray]]
+    """Input edges of merged outlines (see ``build_rings``)."""
     tree: shapely.STRtree | None
-    status: PlanStatus | None
-    """Set when the start or the goal is not free."""
+    status_cache: dict[tuple[float, float], str | None] = field(default_factory=dict)
+    _rings: Rings | None = None
+    _usable: NDArray[np.bool_] | None = None
+
+    @property
+    def planning_region(self) -> Polygon | MultiPolygon | None:
+        """The region the rings bound: the given one less the flush obstacles."""
+        return self.flush_region if self.flush_region is not None else self.region
+
+    @property
+    def rings(self) -> Rings:
+        """Oriented rings of the merged obstacles and the region (built on first use)."""
+        if self._rings is None:
+            region = self.planning_region
+            rings = build_rings(self.merged, region, self.originals)
+            usable = np.ones(rings.n_edges, dtype=bool)
+            if region is not None and self.merged:
+                # Obstacle vertices off the region are no graph nodes.
+                obstacle_vertex = np.flatnonzero(rings.owner >= 0)
+                xy = rings.vertex[obstacle_vertex]
+                shapely.prepare(region)
+                inside = shapely.intersects_xy(region, xy[:, 0], xy[:, 1])
+                usable[obstacle_vertex[~inside]] = False
+            self._rings, self._usable = rings, usable
+        return self._rings
+
+    @property
+    def usable(self) -> NDArray[np.bool_]:
+        """Per ring vertex: whether it may be a graph node."""
+        if self._usable is None:
+            _ = self.rings
+        assert self._usable is not None
+        return self._usable
+
+    def straight_is_free(self, start: FloatArray, goal: FloatArray) -> bool:
+        """Whether the segment start-goal is free (GEOS predicates; no rings needed).
+
+        Merged obstacles act as their union, so a zero-width gap between touching ones is
+        closed, and the planning region has the flush obstacles cut out.
+        """
+        line = shapely.LineString([start, goal])
+        region = self.planning_region
+        if region is not None and not region.covers(line):
+            return False
+        if not self.merged:
+            return True
+        assert self.tree is not None
+        hits = self.tree.query(line, predicate="intersects")
+        if len(hits) == 0:
+            return True
+        candidates = np.asarray(self.merged, dtype=object)[hits]
+        return not bool(shapely.relate_pattern(line, candidates, "T********").any())
 
 
-def _endpoint_status(
-    start: FloatArray,
-    goal: FloatArray,
-    polygons: list[Polygon | MultiPolygon],
-    tree: shapely.STRtree | None,
-    region: Polygon | MultiPolygon | None,
-    flush_region: Polygon | MultiPolygon | None,
-) -> PlanStatus | None:
-    """Why the start or the goal is not free, or ``None`` when both are.
+def _point_status(point: FloatArray, problem: _Problem) -> str | None:
+    """``"outside"`` the region, ``"inside"`` an obstacle, or ``None`` when free (cached).
 
     Inside means in the interior of the union of the obstacles, judged on the input
-    polygons themselves (a merged outline has rounded crossing points). ``flush_region`` is
-    the region with the obstacles flush with its edge cut out: a point in such a
-    zero-width gap is inside an obstacle.
+    polygons themselves (a merged outline has rounded crossing points), or in a zero-width
+    gap between an obstacle and the region's edge.
     """
+    key = (float(point[0]), float(point[1]))
+    if key in problem.status_cache:
+        return problem.status_cache[key]
+    geom = shapely.Point(point)
+    status: str | None = None
+    tree = problem.input_tree
+    if problem.region is not None and not problem.region.covers(geom):
+        status = "outside"
+    elif tree is not None and len(tree.query(geom, predicate="within")):
+        status = "inside"
+    elif tree is not None and len(touching := tree.query(geom, predicate="intersects")) > 1:
+        # On an edge shared by touching obstacles?
+        union = shapely.union_all([problem.polygons[i] for i in touching])
+        status = "inside" if union.contains(geom) else None
+    flush = problem.flush_region
+    if status is None and flush is not None and not flush.covers(geom):
+        status = "inside"
+    problem.status_cache[key] = status
+    return status
+
+
+def _endpoint_status(start: FloatArray, goal: FloatArray, problem: _Problem) -> PlanStatus | None:
+    """Why the start or the goal is not free, or ``None`` when both are."""
     checks = (
         (start, PlanStatus.START_IN_OBSTACLE, PlanStatus.START_OUTSIDE_REGION),
         (goal, PlanStatus.GOAL_IN_OBSTACLE, PlanStatus.GOAL_OUTSIDE_REGION),
     )
     for point, in_obstacle, outside in checks:
-        geom = shapely.Point(point)
-        if region is not None and not region.covers(geom):
+        status = _point_status(point, problem)
+        if status == "outside":
             return outside
-        if tree is not None:
-            if len(tree.query(geom, predicate="within")):
-                return in_obstacle
-            touching = tree.query(geom, predicate="intersects")
-            if len(touching) > 1 and shapely.union_all([polygons[i] for i in touching]).contains(
-                geom
-            ):
-                return in_obstacle  # on an edge shared by touching obstacles
-        if flush_region is not None and not flush_region.covers(geom):
+        if status == "inside":
             return in_obstacle
     return None
 
 
 def _prepare(
-    start: FloatArray,
-    goal: FloatArray,
     polygons: list[Polygon | MultiPolygon],
     region: Polygon | MultiPolygon | None,
 ) -> _Problem:
+    given_region = region
     input_tree = shapely.STRtree(polygons) if polygons else None
     merged, source, tree, made_of = merge_overlapping(polygons, input_tree)
     originals = {k: polygon_edges([polygons[i] for i in v]) for k, v in made_of.items()}
@@ -200,18 +262,9 @@ def _prepare(
             } | ({-1: originals[-1]} if -1 in originals else {})
             merged = [m for m, keep in zip(merged, inside.tolist(), strict=True) if keep]
             tree = shapely.STRtree(merged) if merged else None
-    status = _endpoint_status(start, goal, polygons, input_tree, region, flush_region)
-    if flush_region is not None:
-        region = flush_region
-    rings = build_rings(merged, region, originals)
-    usable = np.ones(rings.n_edges, dtype=bool)
-    if region is not None and merged:
-        obstacle_vertex = np.flatnonzero(rings.owner >= 0)
-        xy = rings.vertex[obstacle_vertex]
-        shapely.prepare(region)
-        inside_xy = shapely.intersects_xy(region, xy[:, 0], xy[:, 1])
-        usable[obstacle_vertex[~inside_xy]] = False
-    return _Problem(start, goal, merged, source, rings, usable, tree, status)
+    return _Problem(
+        polygons, input_tree, given_region, flush_region, merged, source, originals, tree
+    )
 
 
 @dataclass
@@ -224,7 +277,9 @@ class _Graph:
     search_s: float
 
 
-def _shortest_path(problem: _Problem, mask: NDArray[np.bool_]) -> _Graph:
+def _shortest_path(
+    problem: _Problem, start: FloatArray, goal: FloatArray, mask: NDArray[np.bool_]
+) -> _Graph:
     """Shortest path over the merged obstacles selected by ``mask`` (and the region)."""
     t0 = time.perf_counter()
     rings = problem.rings.select(mask)
@@ -237,18 +292,16 @@ def _shortest_path(problem: _Problem, mask: NDArray[np.bool_]) -> _Graph:
     cand = np.flatnonzero(usable & ((rings.turn > 0) | shared))
     if len(cand):
         cand = cand[np.unique(rings.location[cand], return_index=True)[1]]
-        at_end = np.all(vertex[cand] == problem.start, axis=1) | np.all(
-            vertex[cand] == problem.goal, axis=1
-        )
+        at_end = np.all(vertex[cand] == start, axis=1) | np.all(vertex[cand] == goal, axis=1)
         cand = cand[~at_end]
-    nodes = np.concatenate([problem.start[None], problem.goal[None], vertex[cand]])
+    nodes = np.concatenate([start[None], goal[None], vertex[cand]])
     tangent = np.concatenate([[False, False], ~shared[cand]])
     prev_pt = np.concatenate([nodes[:2], vertex[rings.prev_index[cand]]])
     next_pt = np.concatenate([nodes[:2], vertex[rings.next_index[cand]]])
     i, j = visible_pairs(nodes, tangent, prev_pt, next_pt, rings)
     weights = dense_weights(len(nodes), i, j, nodes)
     t1 = time.perf_counter()
-    heuristic = np.hypot(*(nodes - problem.goal).T)
+    heuristic = np.hypot(*(nodes - goal).T)
     order, length = astar_dense(weights, 0, 1, heuristic)
     t2 = time.perf_counter()
     path = nodes[order] if order else np.zeros((0, 2))
@@ -313,12 +366,88 @@ def plan(
     _check_args(method, rho, rho_step)
     start_xy = as_point(start, "start")
     goal_xy = as_point(goal, "goal")
-    polygons = as_obstacles(obstacles)
-    region_geom = as_region(region)
-    problem = _prepare(start_xy, goal_xy, polygons, region_geom)
-    n_total = len(polygons)
+    problem = _prepare(as_obstacles(obstacles), as_region(region))
+    return _solve(problem, start_xy, goal_xy, method, rho, rho_step, time.perf_counter() - t0)
+
+
+@dataclass(frozen=True)
+class PreparedObstacles:
+    """Obstacles and a region checked, merged and indexed once, for several queries.
+
+    Made by :func:`prepare`; :meth:`plan` answers one query like :func:`plan` does.
+    """
+
+    problem: _Problem = field(repr=False)
+    prepare_s: float
+    """Seconds the preparation took; every result's ``timings.prepare_s`` is this."""
+
+    @property
+    def total(self) -> int:
+        return len(self.problem.polygons)
+
+    def plan(
+        self, start: Any, goal: Any, method: str = "esovg", rho: float = 20.0,
+        rho_step: float = 5.0,
+    ) -> PlanResult:
+        """Shortest path from ``start`` to ``goal`` among the prepared obstacles."""
+        _check_args(method, rho, rho_step)
+        return _solve(
+            self.problem, as_point(start, "start"), as_point(goal, "goal"), method, rho,
+            rho_step, self.prepare_s,
+        )
+
+
+def prepare(obstacles: Any, region: Any = None) -> PreparedObstacles:
+    """Check, merge and index ``obstacles`` and ``region`` (as in :func:`plan`) once.
+
+    >>> from shapely.geometry import box
+    >>> scene = prepare([box(1, -1, 3, 2)])
+    >>> [round(scene.plan((0, 0), g).length, 6) for g in [(4, 0), (0, 4)]]
+    [4.828427, 4.0]
+    """
+    t0 = time.perf_counter()
+    problem = _prepare(as_obstacles(obstacles), as_region(region))
+    return PreparedObstacles(problem, time.perf_counter() - t0)
+
+
+def plan_many(
+    start: Any,
+    goals: Any,
+    obstacles: Any,
+    method: str = "esovg",
+    rho: float = 20.0,
+    rho_step: float = 5.0,
+    region: Any = None,
+) -> list[PlanResult]:
+    """:func:`plan` from one start to each of several goals, sharing the preparation.
+
+    >>> from shapely.geometry import box
+    >>> [round(r.length, 6) for r in plan_many((0, 0), [(4, 0), (0, 4)], [box(1, -1, 3, 2)])]
+    [4.828427, 4.0]
+    """
+    _check_args(method, rho, rho_step)
+    start_xy = as_point(start, "start")
+    goal_list = [as_point(g, f"goals[{k}]") for k, g in enumerate(goals)]
+    scene = prepare(obstacles, region)
+    return [
+        _solve(scene.problem, start_xy, g, method, rho, rho_step, scene.prepare_s)
+        for g in goal_list
+    ]
+
+
+def _solve(
+    problem: _Problem,
+    start_xy: FloatArray,
+    goal_xy: FloatArray,
+    method: str,
+    rho: float,
+    rho_step: float,
+    t_prepare: float,
+) -> PlanResult:
+    """One query on a prepared problem: the ESOVG loop, or the full graph."""
+    t0 = time.perf_counter()
+    n_total = len(problem.polygons)
     n_merged = len(problem.merged)
-    t_prepare = time.perf_counter() - t0
 
     def result(
         status: PlanStatus,
@@ -348,14 +477,15 @@ def plan(
         )
 
     full = np.ones(n_merged, dtype=bool)
-    if problem.status is not None:
+    bad = _endpoint_status(start_xy, goal_xy, problem)
+    if bad is not None:
         return result(
-            problem.status,
+            bad,
             None,
             rho if method != "vg" else 90.0,
             np.zeros(n_merged, bool),
             0,
-            PlanTimings(prepare_s=time.perf_counter() - t0),
+            PlanTimings(prepare_s=t_prepare + time.perf_counter() - t0),
         )
     if np.array_equal(start_xy, goal_xy):
         trivial = _Graph(np.array([start_xy, goal_xy]), 0.0, 2, 1, 0.0, 0.0)
@@ -369,12 +499,28 @@ def plan(
         )
 
     if method == "vg":
-        graph = _shortest_path(problem, full)
+        graph = _shortest_path(problem, start_xy, goal_xy, full)
         status = PlanStatus.FOUND if graph.path.size else PlanStatus.NO_PATH
         timings = PlanTimings(prepare_s=t_prepare, graph_s=graph.graph_s, search_s=graph.search_s)
         return result(status, graph, 90.0, full, 0, timings)
 
     filter_s = graph_s = search_s = validate_s = 0.0
+    # A free straight segment is the shortest path, and ESOVG validates against every
+    # obstacle anyway: check it first (its equilateral space would plan it at any rho).
+    t = time.perf_counter()
+    direct = problem.straight_is_free(start_xy, goal_xy)
+    validate_s += time.perf_counter() - t
+    if direct:
+        t = time.perf_counter()
+        mask = np.zeros(n_merged, dtype=bool)
+        if problem.tree is not None:
+            space = Polygon(equilateral_space(start_xy, goal_xy, float(rho)))
+            mask[problem.tree.query(space, predicate="intersects")] = True
+        filter_s += time.perf_counter() - t
+        length = float(np.hypot(*(goal_xy - start_xy)))
+        straight = _Graph(np.array([start_xy, goal_xy]), length, 2, 1, 0.0, 0.0)
+        timings = PlanTimings(t_prepare, filter_s, 0.0, 0.0, validate_s)
+        return result(PlanStatus.FOUND, straight, float(rho), mask, 0, timings)
     rho_now = float(rho)
     widenings = 0
     added = np.zeros(n_merged, dtype=bool)
@@ -395,7 +541,7 @@ def plan(
             widenings += 1
             continue
         tried = mask
-        graph = _shortest_path(problem, mask)
+        graph = _shortest_path(problem, start_xy, goal_xy, mask)
         graph_s += graph.graph_s
         search_s += graph.search_s
         if not graph.path.size:

@@ -1,0 +1,358 @@
+"""Agents that drive the ego of an ``esovg_drive`` environment, one action per simulation step.
+
+:class:`PlanningAgent` replans with ``esovg_drive.plan`` every step and tracks the path with
+pure pursuit; :class:`IdmAgent` hands the ego to highway-env's IDM/MOBIL driver (a baseline).
+Both take the environment itself (wrapped or not) and return the env's action.
+
+The planning agent, each step (world frame, m, s):
+
+1. C-space: every other vehicle within ``horizon_m + 30`` m becomes a polygon, its footprint
+   grown by the ego's (Minkowski sum at the ego's heading) and ``safety_margin_m``, swept
+   along its velocity relative to the ego over ``prediction_horizon_s``. A swept polygon
+   that already covers the ego's centre falls back to its present position; one that covers
+   it even then is dropped (and counted), since planning cannot avoid it.
+2. Region: the drivable area shrunk by half the ego's width, cropped to a window around it.
+3. Target Tp: the centre of the ego's lane ``horizon_m`` ahead along the route (pulled back in
+   steps to ``min_horizon_m`` when a polygon covers it). If the path to it is not straight,
+   the lanes to either side are planned too, and the cheapest path wins, its cost being its
+   length plus ``lane_change_cost_m`` per lane changed.
+4. Control: rear-axle pure pursuit on the path (look-ahead ``k v + L0``), and IDM on the
+   first polygon that the path, extended along its last segment, runs into.
+5. No path: keep the lane (pure pursuit on the lane's centre line) and brake.
+"""
+
+from __future__ import annotations
+
+import contextlib
+import math
+import time
+from dataclasses import dataclass, field
+from typing import Any
+
+import numpy as np
+import shapely
+from shapely.geometry import LineString, MultiPolygon, Polygon, box
+
+from esovg_drive.control import (
+    PurePursuitParams,
+    SpeedParams,
+    idm_acceleration,
+    no_reverse,
+    pure_pursuit,
+)
+from esovg_drive.cspace import Boxes, cspace_polygons
+from esovg_drive.planner import PlanResult, prepare
+from esovg_drive.presets import AgentPreset, ControllerSettings, PlannerSettings
+
+#: Distance beyond the planning horizon within which other vehicles are kept, m.
+WINDOW_MARGIN_M = 30.0
+
+
+@dataclass(frozen=True)
+class StepReport:
+    """What an agent did in one step, for the step log."""
+
+    path_found: bool
+    path_length_m: float
+    obstacles_total: int
+    obstacles_considered: int
+    rho_deg: float
+    widenings: int
+    status: str
+    n_plans: int = 0
+    n_dropped: int = 0
+    cspace_ms: float = 0.0
+    planner_ms: float = 0.0
+    control_ms: float = 0.0
+    path: np.ndarray = field(default_factory=lambda: np.zeros((0, 2)), repr=False)
+    lookahead_point: np.ndarray | None = field(default=None, repr=False)
+    polygons: tuple[Polygon, ...] = field(default=(), repr=False)
+    considered_indices: np.ndarray = field(default_factory=lambda: np.zeros(0, int), repr=False)
+    region: Polygon | MultiPolygon | None = field(default=None, repr=False)
+    target: np.ndarray | None = field(default=None, repr=False)
+
+
+def _action_scale(env: Any) -> tuple[tuple[float, float], tuple[float, float]]:
+    """(acceleration range m/s², steering range rad) of the env's continuous action."""
+    action_type = env.unwrapped.action_type
+    acc = tuple(getattr(action_type, "acceleration_range", (-5.0, 5.0)))
+    steer = tuple(getattr(action_type, "steering_range", (-math.pi / 4, math.pi / 4)))
+    return (float(acc[0]), float(acc[1])), (float(steer[0]), float(steer[1]))
+
+
+def _normalise(value: float, lo: float, hi: float) -> float:
+    return float(np.clip(2.0 * (value - lo) / (hi - lo) - 1.0, -1.0, 1.0))
+
+
+class PlanningAgent:
+    """Replans with ESOVG (or the full VG) every step and follows the path with pure pursuit."""
+
+    def __init__(
+        self,
+        planner: PlannerSettings | None = None,
+        controller: ControllerSettings | None = None,
+        name: str = "planning",
+    ) -> None:
+        self.planner = planner or PlannerSettings()
+        self.controller = controller or ControllerSettings()
+        self.name = name
+        self.pursuit = PurePursuitParams(
+            lookahead_gain_s=self.controller.lookahead_gain_s,
+            lookahead_min_m=self.controller.lookahead_min_m,
+        )
+        self.speed = SpeedParams(
+            target_speed_mps=self.controller.target_speed_mps,
+            max_accel_mps2=self.controller.max_accel_mps2,
+            comfortable_decel_mps2=self.controller.comfortable_decel_mps2,
+            time_headway_s=self.controller.time_headway_s,
+            min_gap_m=self.controller.min_gap_m,
+        )
+        self.last: StepReport | None = None
+        self._region_key: int | None = None
+        self._region: Polygon | MultiPolygon | None = None
+
+    @classmethod
+    def from_preset(cls, preset: AgentPreset) -> PlanningAgent:
+        return cls(preset.planner, preset.controller, name=preset.name)
+
+    def reset(self, env: Any) -> None:
+        """Forget the previous episode."""
+        self.last = None
+        self._region_key = None
+
+    # -- geometry of one step -----------------------------------------------------------------
+    def _shrunk_region(self, drivable: Polygon | MultiPolygon, half_width: float) -> Any:
+        if self._region_key != id(drivable):
+            self._region = drivable.buffer(-half_width, join_style="mitre")
+            self._region_key = id(drivable)
+        return self._region
+
+    def _cspace(self, scene: Any) -> tuple[list[Polygon], list[Polygon], Boxes, int]:
+        """Swept C-space polygons for planning, present ones for the leader, their boxes,
+        and how many polygons were dropped because they cover the ego already."""
+        ego = scene.ego
+        others = scene.others
+        centre = ego.center[0]
+        reach = self.planner.horizon_m + WINDOW_MARGIN_M
+        nearby = others.subset(np.flatnonzero(np.hypot(*(others.center - centre).T) <= reach))
+        margin = self.planner.safety_margin_m
+        present = cspace_polygons(nearby, ego, margin, 0.0)
+        if not present:
+            return [], [], nearby, 0
+        horizon = self.planner.prediction_horizon_s
+        swept = cspace_polygons(nearby, ego, margin, horizon) if horizon > 0 else list(present)
+        covers = shapely.contains_xy(np.asarray(swept, dtype=object), centre[0], centre[1])
+        if not covers.any():
+            return swept, present, nearby, 0
+        still = shapely.contains_xy(np.asarray(present, dtype=object), centre[0], centre[1])
+        planning = [
+            p if not c else q
+            for p, q, c, bad in zip(swept, present, covers.tolist(), still.tolist(), strict=True)
+            if not bad
+        ]
+        return planning, present, nearby, int(still.sum())
+
+    def _free_target(self, env: Any, polygons: list[Polygon], region: Any) -> list[Any]:
+        """Candidate targets, farthest free distance first per lane (current lane first)."""
+        u = env.unwrapped
+        h, h_min = self.planner.horizon_m, self.planner.min_horizon_m
+        distances = sorted({h, max(h_min, 0.75 * h), max(h_min, 0.5 * h), h_min}, reverse=True)
+        array = np.asarray(polygons, dtype=object)
+        chosen: dict[int, Any] = {}
+        offsets: tuple[int, ...] = (0, -1, 1)
+        for d in distances:
+            for t in u.targets(d, offsets):
+                x, y = float(t.point[0]), float(t.point[1])
+                if len(array) and shapely.contains_xy(array, x, y).any():
+                    continue
+                if region is not None and not shapely.intersects_xy(region, x, y):
+                    continue
+                chosen[t.lane_offset] = t
+            offsets = tuple(k for k in offsets if k not in chosen)
+            if not offsets:
+                break
+        return [chosen[k] for k in sorted(chosen, key=lambda k: (abs(k), k))]
+
+    # -- the step --------------------------------------------------------------------------------
+    def act(self, env: Any) -> np.ndarray:
+        """The action for the current state of ``env`` (also sets :attr:`last`)."""
+        u = env.unwrapped
+        t0 = time.perf_counter()
+        scene = u.planning_scene()
+        ego = scene.ego
+        centre = ego.center[0]
+        polygons, present, nearby, dropped = self._cspace(scene)
+        shrunk = self._shrunk_region(scene.drivable, 0.5 * float(ego.width[0]))
+        reach = self.planner.horizon_m + WINDOW_MARGIN_M
+        window = box(centre[0] - reach, centre[1] - reach, centre[0] + reach, centre[1] + reach)
+        region = shrunk.intersection(window)
+        if region.is_empty or region.geom_type not in ("Polygon", "MultiPolygon"):
+            region = None
+        t1 = time.perf_counter()
+
+        best: tuple[float, PlanResult, Any] | None = None
+        last_result: PlanResult | None = None
+        n_plans = 0
+        targets = self._free_target(env, polygons, region)
+        if targets:
+            prepared = prepare(polygons, region)
+        for target in targets:
+            result = prepared.plan(
+                centre,
+                target.point,
+                method=self.planner.method,
+                rho=self.planner.rho_deg,
+                rho_step=self.planner.rho_step_deg,
+            )
+            n_plans += 1
+            last_result = result
+            if result.found:
+                cost = result.length + self.planner.lane_change_cost_m * abs(target.lane_offset)
+                if best is None or cost < best[0]:
+                    best = (cost, result, target)
+                if target.lane_offset == 0 and len(result.path) == 2:
+                    break  # a straight path along the lane: nothing to weigh against
+        t2 = time.perf_counter()
+
+        speed = float(ego.speed[0])
+        heading = float(ego.heading[0])
+        if best is not None:
+            _, result, target = best
+            path = np.asarray(result.path)
+            command = pure_pursuit(centre, heading, speed, path, self.pursuit)
+            gap, closing = self._leader(path, present, nearby, float(ego.heading[0]), speed)
+            accel = idm_acceleration(speed, gap, closing, self.speed)
+            status = "found"
+        else:
+            result = last_result
+            path = u.lane_path(max(self.planner.horizon_m, 10.0))
+            command = pure_pursuit(centre, heading, speed, path, self.pursuit)
+            accel = -self.speed.comfortable_decel_mps2
+            status = result.status.value if result is not None else "no_free_target"
+        accel = no_reverse(accel, speed, 1.0 / float(u.config["simulation_frequency"]))
+        (a_lo, a_hi), (s_lo, s_hi) = _action_scale(env)
+        action = np.array(
+            [_normalise(accel, a_lo, a_hi), _normalise(command.steering_rad, s_lo, s_hi)],
+            dtype=np.float32,
+        )
+        t3 = time.perf_counter()
+        self.last = StepReport(
+            path_found=best is not None,
+            path_length_m=result.length if best is not None and result is not None else math.inf,
+            obstacles_total=len(polygons),
+            obstacles_considered=result.considered if result is not None else 0,
+            rho_deg=result.rho if result is not None else math.nan,
+            widenings=result.widenings if result is not None else 0,
+            status=status,
+            n_plans=n_plans,
+            n_dropped=dropped,
+            cspace_ms=(t1 - t0) * 1e3,
+            planner_ms=(t2 - t1) * 1e3,
+            control_ms=(t3 - t2) * 1e3,
+            path=path,
+            lookahead_point=command.lookahead_point,
+            polygons=tuple(polygons),
+            considered_indices=(
+                result.considered_indices if result is not None else np.zeros(0, int)
+            ),
+            region=region,
+            target=best[2].point if best is not None else None,
+        )
+        return action
+
+    def _leader(
+        self,
+        path: np.ndarray,
+        present: list[Polygon],
+        nearby: Boxes,
+        heading: float,
+        speed: float,
+    ) -> tuple[float, float]:
+        """Gap (m) along the path, extended along its last segment, to the first present
+        C-space polygon it meets, and the closing speed (m/s); ``inf`` when clear.
+
+        A C-space polygon's edge is where the ego's centre would touch the other vehicle,
+        so the distance along the path to it is the bumper-to-bumper gap.
+        """
+        if len(path) < 2 or not present:
+            return math.inf, 0.0
+        direction = path[-1] - path[-2]
+        norm = float(np.hypot(*direction))
+        if norm > 0:
+            path = np.vstack([path, path[-1] + direction / norm * WINDOW_MARGIN_M])
+        line = LineString(path)
+        hits = np.flatnonzero(shapely.intersects(line, np.asarray(present, dtype=object)))
+        best_gap, closing = math.inf, 0.0
+        for k in hits.tolist():
+            coords = shapely.get_coordinates(line.intersection(present[k]))
+            if len(coords) == 0:
+                continue
+            gap = min(line.project(shapely.Point(c)) for c in coords)
+            if gap < best_gap:
+                best_gap = gap
+                closing = speed - float(nearby.speed[k]) * float(
+                    np.cos(nearby.heading[k] - heading)
+                )
+        return best_gap, closing
+
+
+class IdmAgent:
+    """Baseline: highway-env's IDM (longitudinal) and MOBIL (lane changes) drive the ego.
+
+    At reset the ego is replaced by an ``IDMVehicle`` with the same state; the env then
+    ignores the actions, which are zeros.
+    """
+
+    def __init__(self, controller: ControllerSettings | None = None, name: str = "idm") -> None:
+        self.controller = controller or ControllerSettings()
+        self.name = name
+        self.last: StepReport | None = None
+
+    @classmethod
+    def from_preset(cls, preset: AgentPreset) -> IdmAgent:
+        return cls(preset.controller, name=preset.name)
+
+    def reset(self, env: Any) -> None:
+        from highway_env.vehicle.behavior import IDMVehicle
+
+        u = env.unwrapped
+        old = u.vehicle
+        ego = IDMVehicle(
+            u.road,
+            np.array(old.position, dtype=float),
+            heading=float(old.heading),
+            speed=float(old.speed),
+            target_speed=self.controller.target_speed_mps,
+        )
+        route = list(u.config.get("route", []))
+        if route and hasattr(ego, "plan_route_to"):
+            with contextlib.suppress(KeyError, ValueError, IndexError):
+                ego.plan_route_to(route[-1])
+        u.road.vehicles[u.road.vehicles.index(old)] = ego
+        u.vehicle = ego
+        if getattr(u, "controlled_vehicles", None):
+            u.controlled_vehicles = [ego]
+        self.last = None
+
+    def act(self, env: Any) -> np.ndarray:
+        self.last = StepReport(
+            path_found=True,
+            path_length_m=math.nan,
+            obstacles_total=0,
+            obstacles_considered=0,
+            rho_deg=math.nan,
+            widenings=0,
+            status="idm",
+        )
+        return np.zeros(2, dtype=np.float32)
+
+
+def make_agent(preset: AgentPreset) -> PlanningAgent | IdmAgent:
+    """Build the agent a preset names (its ``class`` must offer ``from_preset``)."""
+    from esovg_drive.presets import resolve_class
+
+    cls = resolve_class(preset.agent_class)
+    factory = getattr(cls, "from_preset", None)
+    if factory is None:
+        raise TypeError(f"{preset.agent_class}: an agent class needs a from_preset(preset) method")
+    return factory(preset)  # type: ignore[no-any-return]

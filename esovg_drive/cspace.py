@@ -1,0 +1,133 @@
+"""Configuration space (C-space) of a rectangular vehicle among rectangular vehicles.
+
+World frame, metres, radians (heading 0 along +x, counter-clockwise positive), speeds in
+metres per second. The ego is reduced to its centre: each other vehicle's footprint grows
+by the ego's footprint (an exact Minkowski sum for the ego's current heading) and a safety
+margin, and is swept along its motion relative to the ego over a prediction horizon.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+import shapely
+from numpy.typing import NDArray
+from shapely.geometry import Polygon
+
+from esovg_drive.geometry import FloatArray
+
+
+@dataclass(frozen=True)
+class Boxes:
+    """Oriented rectangles, one row per vehicle: centres, headings, sizes and speeds."""
+
+    center: FloatArray
+    """``(N, 2)`` box centres, m."""
+    heading: FloatArray
+    """``(N,)`` headings, rad."""
+    length: FloatArray
+    """``(N,)`` lengths along the heading, m."""
+    width: FloatArray
+    """``(N,)`` widths, m."""
+    speed: FloatArray
+    """``(N,)`` speeds along the heading, m/s."""
+
+    def __len__(self) -> int:
+        return len(self.heading)
+
+    @property
+    def velocity(self) -> FloatArray:
+        """``(N, 2)`` velocity vectors, m/s."""
+        return self.speed[:, None] * np.column_stack([np.cos(self.heading), np.sin(self.heading)])
+
+    def subset(self, index: NDArray[np.intp] | NDArray[np.bool_]) -> Boxes:
+        return Boxes(
+            self.center[index],
+            self.heading[index],
+            self.length[index],
+            self.width[index],
+            self.speed[index],
+        )
+
+
+def box_corners(
+    center: FloatArray, heading: FloatArray, length: FloatArray, width: FloatArray
+) -> FloatArray:
+    """``(N, 4, 2)`` corners of oriented boxes, counter-clockwise from the rear right.
+
+    >>> box_corners(np.zeros((1, 2)), np.zeros(1), np.array([4.0]), np.array([2.0]))[0]
+    array([[-2., -1.],
+           [ 2., -1.],
+           [ 2.,  1.],
+           [-2.,  1.]])
+    """
+    hl = 0.5 * np.asarray(length, dtype=float)[:, None]
+    hw = 0.5 * np.asarray(width, dtype=float)[:, None]
+    local = np.stack(
+        [np.hstack([-hl, -hw]), np.hstack([hl, -hw]), np.hstack([hl, hw]), np.hstack([-hl, hw])],
+        axis=1,
+    )
+    c, s = np.cos(heading), np.sin(heading)
+    x = c[:, None] * local[..., 0] - s[:, None] * local[..., 1]
+    y = s[:, None] * local[..., 0] + c[:, None] * local[..., 1]
+    return np.stack([x, y], axis=-1) + np.asarray(center, dtype=float)[:, None, :]
+
+
+def _box_edges(heading: FloatArray, length: FloatArray, width: FloatArray) -> FloatArray:
+    """``(N, 4, 2)`` edge vectors of boxes, counter-clockwise."""
+    c, s = np.cos(heading), np.sin(heading)
+    along = np.stack([c, s], axis=-1) * np.asarray(length, dtype=float)[:, None]
+    across = np.stack([-s, c], axis=-1) * np.asarray(width, dtype=float)[:, None]
+    return np.stack([along, across, -along, -across], axis=1)
+
+
+def minkowski_sum_symmetric(centers: FloatArray, edges: FloatArray) -> FloatArray:
+    """Vertices ``(N, E, 2)`` of Minkowski sums of centrally symmetric convex shapes.
+
+    ``edges[n]`` holds the edge vectors of all the shapes summed for row ``n`` (boxes give
+    four, a segment from ``-d/2`` to ``d/2`` gives ``d`` and ``-d``). The sum's edges are
+    those vectors sorted by angle; being centrally symmetric, it is centred on the sum of
+    the shapes' centres, ``centers[n]``. Zero vectors give repeated vertices.
+    """
+    angle = np.mod(np.arctan2(edges[..., 1], edges[..., 0]), 2 * np.pi)
+    order = np.argsort(angle, axis=1, kind="stable")
+    ordered = np.take_along_axis(edges, order[..., None], axis=1)
+    vertices = np.cumsum(ordered, axis=1)
+    return vertices - vertices.mean(axis=1, keepdims=True) + centers[:, None, :]
+
+
+def cspace_polygons(
+    others: Boxes,
+    ego: Boxes,
+    margin_m: float = 0.0,
+    horizon_s: float = 0.0,
+) -> list[Polygon]:
+    """C-space obstacles of ``others`` for the centre of the single box ``ego``.
+
+    Each polygon is the Minkowski sum of the other vehicle's footprint and the ego's
+    footprint grown by ``margin_m`` on every side, at the ego's current heading, swept along
+    the other vehicle's motion relative to the ego over ``horizon_s`` at constant velocity
+    (the region it covers in a frame moving with the ego, from now to ``horizon_s``). With
+    ``horizon_s = 0`` it is the exact C-space obstacle of a translating ego. All the shapes
+    are centrally symmetric, so the sum is computed exactly from sorted edge vectors.
+    """
+    if len(ego) != 1:
+        raise ValueError(f"ego: expected exactly one box, got {len(ego)}")
+    if not (np.isfinite(margin_m) and margin_m >= 0):
+        raise ValueError(f"margin_m: must be a finite number >= 0, got {margin_m}")
+    if not (np.isfinite(horizon_s) and horizon_s >= 0):
+        raise ValueError(f"horizon_s: must be a finite number >= 0, got {horizon_s}")
+    n = len(others)
+    if n == 0:
+        return []
+    edges = _box_edges(others.heading, others.length, others.width)
+    grown = _box_edges(ego.heading, ego.length + 2 * margin_m, ego.width + 2 * margin_m)
+    parts = [edges, np.broadcast_to(grown, (n, 4, 2))]
+    centers = np.asarray(others.center, dtype=float)
+    if horizon_s > 0:
+        shift = (others.velocity - ego.velocity) * horizon_s
+        parts.append(np.stack([shift, -shift], axis=1))
+        centers = centers + 0.5 * shift
+    vertices = minkowski_sum_symmetric(centers, np.concatenate(parts, axis=1))
+    return list(shapely.polygons(vertices))

@@ -1,0 +1,233 @@
+"""Gymnasium environments on highway-env scenarios, made for replanning agents.
+
+Shared by all three: the ego is a plain kinematic vehicle driven by continuous
+``[acceleration, steering]`` actions at the simulation frequency (15 Hz), so an agent
+replans every simulation step; collisions and leaving the road end an episode; and
+:meth:`planning_scene` gives, in the world frame, what a planner needs.
+
+Description
+-----------
+``esovg_drive/Highway-v0`` (multi-lane straight highway, highway-env's ``highway-v0``),
+``esovg_drive/Merge-v0`` (highway with a merging ramp, ``merge-v0``) and
+``esovg_drive/Roundabout-v0`` (curved lanes, ``roundabout-v0``), with highway-env's IDM
+and MOBIL traffic.
+
+Action Space
+------------
+``Box(-1, 1, (2,), float32)``: ``[acceleration, steering]``, mapped to
+``[-5, 5]`` m/s² and ``[-pi/4, pi/4]`` rad (highway-env's ``ContinuousAction``). The ego is
+highway-env's kinematic bicycle referenced to its box centre (wheelbase 5 m).
+
+Observation Space
+-----------------
+highway-env's default ``Kinematics`` observation of each scenario (``Box(-inf, inf,
+(V, F), float32)``: the ego and the nearest vehicles, one row each).
+
+Rewards
+-------
+Each scenario's own highway-env reward (speed, lane and collision terms), computed without
+the discrete-action lane-change term, which a continuous action does not have.
+
+Episode End
+-----------
+Terminated on a collision, or when the ego's footprint leaves the drivable area by more
+than ``offroad_tolerance_m`` (config), or for ``Merge`` past the merge zone (x > 370 m).
+Truncated after ``duration`` seconds (highway 40 s, merge 20 s, roundabout 11 s; config).
+
+Version History
+---------------
+v0: first version (highway-env 1.12).
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+from typing import Any
+
+import numpy as np
+import shapely
+from highway_env.envs.highway_env import HighwayEnv
+from highway_env.envs.merge_env import MergeEnv
+from highway_env.envs.roundabout_env import RoundaboutEnv
+from shapely.geometry import MultiPolygon, Polygon
+
+from esovg_drive.cspace import Boxes, box_corners
+from esovg_drive.sim.road import LaneIndex, Target, drivable_area, lane_centerline, route_targets
+
+#: Config keys this package adds to highway-env's.
+EXTRA_CONFIG = {
+    "offroad_tolerance_m": 0.05,  # footprint may stick out of the road by this much
+    "route": [],  # network nodes the ego follows (targets and lane keeping)
+}
+
+
+@dataclass(frozen=True)
+class PlanningScene:
+    """What a planner needs at one step, in the world frame (m, rad, m/s).
+
+    ``others`` holds every other vehicle and static object (speed 0). ``drivable`` is the
+    whole road surface (not shrunk); ``ego_lane`` is the ego's lane index in the road
+    network and ``route`` the node list it follows.
+    """
+
+    ego: Boxes
+    others: Boxes
+    drivable: Polygon | MultiPolygon
+    ego_lane: LaneIndex
+    route: tuple[str, ...]
+    time_s: float
+
+
+class _ReplanningMixin:
+    """Behaviour shared by the three environments (see the module docstring)."""
+
+    config: dict[str, Any]
+    road: Any
+    vehicle: Any
+    time: float
+
+    @classmethod
+    def default_config(cls) -> dict[str, Any]:
+        config: dict[str, Any] = super().default_config()  # type: ignore[misc]
+        config.update(
+            {
+                "action": {
+                    "type": "ContinuousAction",
+                    "speed_range": [0.0, 40.0],
+                },
+                "simulation_frequency": 15,
+                "policy_frequency": 15,
+                "offroad_terminal": True,
+            }
+        )
+        config.update(EXTRA_CONFIG)
+        return config
+
+    # -- the road, cached per episode ------------------------------------------------------
+    def _reset(self) -> None:
+        super()._reset()  # type: ignore[misc]
+        self._drivable = drivable_area(self.road.network)
+        shapely.prepare(self._drivable)
+
+    @property
+    def drivable(self) -> Polygon | MultiPolygon:
+        """The whole road surface of the current episode (world frame)."""
+        return self._drivable
+
+    def ego_offroad(self) -> bool:
+        """Whether the ego's footprint leaves the drivable area (beyond the tolerance)."""
+        footprint = Polygon(self.vehicle.polygon()[:-1])
+        tol = float(self.config["offroad_tolerance_m"])
+        shrunk = footprint.buffer(-tol, join_style="mitre") if tol > 0 else footprint
+        return not bool(self._drivable.covers(shrunk))
+
+    # -- what a planner needs ----------------------------------------------------------------
+    def planning_scene(self) -> PlanningScene:
+        """The ego, every other vehicle and object, and the road, now."""
+        others = [v for v in self.road.vehicles if v is not self.vehicle] + list(self.road.objects)
+        if others:
+            state = np.array(
+                [
+                    [o.position[0], o.position[1], o.heading, o.speed, o.LENGTH, o.WIDTH]
+                    for o in others
+                ],
+                dtype=float,
+            )
+        else:
+            state = np.zeros((0, 6))
+        boxes = Boxes(state[:, :2], state[:, 2], state[:, 4], state[:, 5], state[:, 3])
+        ego = self.vehicle
+        ego_box = Boxes(
+            np.array([ego.position], dtype=float),
+            np.array([ego.heading], dtype=float),
+            np.array([ego.LENGTH], dtype=float),
+            np.array([ego.WIDTH], dtype=float),
+            np.array([ego.speed], dtype=float),
+        )
+        return PlanningScene(
+            ego=ego_box,
+            others=boxes,
+            drivable=self._drivable,
+            ego_lane=tuple(ego.lane_index),  # type: ignore[arg-type]
+            route=tuple(self.config["route"]),
+            time_s=float(self.time),
+        )
+
+    def targets(
+        self, distance_m: float, lane_offsets: tuple[int, ...] = (-1, 0, 1)
+    ) -> list[Target]:
+        """Candidate target points ``distance_m`` ahead along the route, one per nearby lane."""
+        return route_targets(
+            self.road.network,
+            tuple(self.vehicle.lane_index),  # type: ignore[arg-type]
+            np.asarray(self.vehicle.position, dtype=float),
+            distance_m,
+            route=self.config["route"],
+            lane_offsets=lane_offsets,
+        )
+
+    def lane_path(self, distance_m: float) -> np.ndarray:
+        """``(K, 2)`` centre line of the ego's lane ahead (for lane keeping)."""
+        return lane_centerline(
+            self.road.network,
+            tuple(self.vehicle.lane_index),  # type: ignore[arg-type]
+            np.asarray(self.vehicle.position, dtype=float),
+            distance_m,
+            route=self.config["route"],
+        )
+
+    # -- episode end and info ----------------------------------------------------------------
+    def _is_terminated(self) -> bool:
+        return bool(super()._is_terminated()) or (  # type: ignore[misc]
+            bool(self.config["offroad_terminal"]) and self.ego_offroad()
+        )
+
+    def _info(self, obs: Any, action: Any = None) -> dict[str, Any]:
+        info: dict[str, Any] = super()._info(obs, action)  # type: ignore[misc]
+        info["offroad"] = self.ego_offroad()
+        return info
+
+    def _rewards(self, action: Any) -> dict[str, float]:
+        # The scenarios' lane-change term compares the action with discrete indices.
+        return super()._rewards(None)  # type: ignore[misc]
+
+
+class EsovgHighwayEnv(_ReplanningMixin, HighwayEnv):
+    """``esovg_drive/Highway-v0``: highway-env's multi-lane highway (see module docs)."""
+
+    @classmethod
+    def default_config(cls) -> dict[str, Any]:
+        config = super().default_config()
+        config.update({"vehicles_count": 50, "duration": 40})
+        return config
+
+
+class EsovgMergeEnv(_ReplanningMixin, MergeEnv):
+    """``esovg_drive/Merge-v0``: highway-env's merge, with a time limit (see module docs)."""
+
+    @classmethod
+    def default_config(cls) -> dict[str, Any]:
+        config = super().default_config()
+        config.update({"duration": 20, "route": ["a", "b", "c", "d"]})
+        return config
+
+    def _is_truncated(self) -> bool:
+        return bool(self.time >= self.config["duration"])
+
+
+class EsovgRoundaboutEnv(_ReplanningMixin, RoundaboutEnv):
+    """``esovg_drive/Roundabout-v0``: highway-env's roundabout, exit north (see module docs)."""
+
+    @classmethod
+    def default_config(cls) -> dict[str, Any]:
+        config = super().default_config()
+        config.update(
+            {"duration": 11, "route": ["ser", "ses", "se", "ex", "ee", "nx", "nxs", "nxr"]}
+        )
+        return config
+
+
+def ego_footprint(scene: PlanningScene) -> Polygon:
+    """The ego's footprint polygon in the world frame."""
+    e = scene.ego
+    return Polygon(box_corners(e.center, e.heading, e.length, e.width)[0])

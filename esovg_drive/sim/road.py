@@ -1,0 +1,170 @@
+"""highway-env roads as planner geometry: the drivable area and target points along the route.
+
+World frame of highway-env: metres, heading 0 along +x (y points down on screen, which
+does not matter here: every formula is in the world frame).
+"""
+
+from __future__ import annotations
+
+from collections.abc import Sequence
+from dataclasses import dataclass
+from typing import Any
+
+import numpy as np
+import shapely
+from shapely.geometry import MultiPolygon, Polygon
+
+from esovg_drive.geometry import FloatArray
+
+LaneIndex = tuple[str, str, int]
+
+
+def lane_polygon(lane: Any, step_m: float = 1.0) -> Polygon:
+    """A lane's surface as a polygon: its borders sampled every ``step_m`` along it.
+
+    Straight lanes need only their end points; sine and circular lanes are sampled.
+    """
+    from highway_env.road.lane import StraightLane
+
+    length = float(lane.length)
+    if type(lane) is StraightLane:
+        s = np.array([0.0, length])
+    else:
+        s = np.linspace(0.0, length, max(2, int(np.ceil(length / step_m)) + 1))
+    half = np.array([lane.width_at(x) for x in s]) / 2.0
+    left = np.array([lane.position(x, -w) for x, w in zip(s, half, strict=True)])
+    right = np.array([lane.position(x, w) for x, w in zip(s, half, strict=True)])
+    return Polygon(np.vstack([left, right[::-1]]))
+
+
+def drivable_area(
+    network: Any, step_m: float = 1.0, min_hole_m2: float = 1.0
+) -> Polygon | MultiPolygon:
+    """Union of every lane of a highway-env ``RoadNetwork``.
+
+    Curved lanes sampled side by side leave slivers along their common border; a closing
+    of 5 cm welds them and holes smaller than ``min_hole_m2`` are dropped (the real holes,
+    such as a roundabout's central island, are far larger).
+    """
+    lanes = network.lanes_list()
+    union = shapely.union_all([lane_polygon(lane, step_m) for lane in lanes])
+    union = union.buffer(0.05, join_style="mitre").buffer(-0.05, join_style="mitre")
+
+    def clean(p: Polygon) -> Polygon:
+        return Polygon(p.exterior, [r for r in p.interiors if Polygon(r).area >= min_hole_m2])
+
+    parts = [clean(p) for p in getattr(union, "geoms", [union]) if isinstance(p, Polygon)]
+    return parts[0] if len(parts) == 1 else MultiPolygon(parts)
+
+
+@dataclass(frozen=True)
+class Target:
+    """A candidate target point Tp: a lane's centre a distance ahead along the route."""
+
+    point: FloatArray
+    """``(2,)`` world position, m."""
+    lane_index: LaneIndex
+    lane_offset: int
+    """Lanes to the left (negative) or right (positive) of the ego's lane index."""
+    distance_m: float
+    """Distance along the route from the ego's projection on its lane, m."""
+
+
+def _next_lane(network: Any, index: LaneIndex, route: Sequence[str]) -> LaneIndex | None:
+    """The lane that follows ``index``: along ``route`` (a node list) when it goes on,
+    otherwise the first road leaving the end node; ``None`` at a dead end."""
+    _from, _to, _id = index
+    successors = network.graph.get(_to, {})
+    if not successors:
+        return None
+    nodes = list(route)
+    nxt = None
+    if _to in nodes:
+        k = nodes.index(_to)
+        if k + 1 < len(nodes) and nodes[k + 1] in successors:
+            nxt = nodes[k + 1]
+    if nxt is None:
+        nxt = sorted(successors)[0]
+    lanes = successors[nxt]
+    lane_id = min(_id, len(lanes) - 1)
+    return (_to, nxt, lane_id)
+
+
+def route_targets(
+    network: Any,
+    lane_index: LaneIndex,
+    position: FloatArray,
+    distance_m: float,
+    route: Sequence[str] = (),
+    lane_offsets: Sequence[int] = (-1, 0, 1),
+) -> list[Target]:
+    """Target points ``distance_m`` ahead along the route, one per lane next to the ego's.
+
+    The ego is projected on its lane; the route follows ``route`` (a list of network nodes)
+    where it can and the lowest-sorted road otherwise; at a dead end the targets stop at
+    the end of the last lane. Candidate lanes are the ego's lane index plus each of
+    ``lane_offsets`` on the road where the target falls, when they exist.
+    """
+    lane = network.get_lane(lane_index)
+    s, _ = lane.local_coordinates(position)
+    s = max(float(s), 0.0)
+    remaining = float(distance_m)
+    index = lane_index
+    travelled = 0.0
+    while s + remaining > lane.length:
+        nxt = _next_lane(network, index, route)
+        if nxt is None:
+            remaining = max(float(lane.length) - s, 0.0)
+            break
+        step = float(lane.length) - s
+        travelled += step
+        remaining -= step
+        index, lane, s = nxt, network.get_lane(nxt), 0.0
+    _from, _to, base = index
+    n_lanes = len(network.graph[_from][_to])
+    targets = []
+    for offset in lane_offsets:
+        k = base + offset
+        if 0 <= k < n_lanes:
+            target_lane = network.get_lane((_from, _to, k))
+            s_k = min(s + remaining, float(target_lane.length))
+            targets.append(
+                Target(
+                    point=np.asarray(target_lane.position(s_k, 0.0), dtype=float),
+                    lane_index=(_from, _to, k),
+                    lane_offset=offset,
+                    distance_m=travelled + s_k - (s if index == lane_index else 0.0),
+                )
+            )
+    return targets
+
+
+def lane_centerline(
+    network: Any,
+    lane_index: LaneIndex,
+    position: FloatArray,
+    distance_m: float,
+    route: Sequence[str] = (),
+    step_m: float = 5.0,
+) -> FloatArray:
+    """``(K, 2)`` points along the centre of the ego's lane (and its successors) ahead."""
+    lane = network.get_lane(lane_index)
+    s, _ = lane.local_coordinates(position)
+    s = max(float(s), 0.0)
+    index = lane_index
+    points = []
+    left = float(distance_m)
+    while left > 0:
+        end = min(float(lane.length), s + left)
+        for x in np.arange(s, end, step_m):
+            points.append(lane.position(float(x), 0.0))
+        left -= end - s
+        if left <= 0:
+            points.append(lane.position(end, 0.0))
+            break
+        nxt = _next_lane(network, index, route)
+        if nxt is None:
+            points.append(lane.position(end, 0.0))
+            break
+        index, lane, s = nxt, network.get_lane(nxt), 0.0
+    return np.asarray(points, dtype=float)
