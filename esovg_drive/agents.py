@@ -7,23 +7,32 @@ Both take the environment itself (wrapped or not) and return the env's action.
 The planning agent, each step (world frame, m, s):
 
 1. C-space: every other vehicle within ``horizon_m + 30`` m becomes a polygon, its footprint
-   grown by the ego's (Minkowski sum at the ego's heading) and ``safety_margin_m``, swept
-   along its velocity relative to the ego over ``prediction_horizon_s``. A swept polygon
-   that already covers the ego's centre falls back to its present position; one that covers
-   it even then is dropped (and counted), since planning cannot avoid it.
+   grown by the ego's (Minkowski sum at the ego's heading, or the conservative
+   ``footprint="aligned"`` bound) and ``safety_margin_m``, swept along its velocity relative
+   to the ego over ``prediction_horizon_s``. A swept polygon that already covers the ego's
+   centre falls back to its present position; if polygons cover it even then (the ego is
+   within the margin of a car), the plan starts just outside them, at the nearest point, and
+   the path begins by leaving them; if that point is not free either, they are dropped
+   (and counted).
 2. Region: the drivable area shrunk by half the ego's width, cropped to a window around it.
-3. Target Tp: the centre of the ego's lane ``horizon_m`` ahead along the route (pulled back in
-   steps to ``min_horizon_m`` when a polygon covers it). If the path to it is not straight,
-   the lanes to either side are planned too, and the cheapest path wins, its cost being its
-   length plus ``lane_change_cost_m`` per lane changed.
-4. Control: rear-axle pure pursuit on the path (look-ahead ``k v + L0``), and IDM on the
-   first polygon that the path, extended along its last segment, runs into.
+3. Target Tp: the centre of the ego's lane, and of the lanes to either side, ``horizon_m``
+   ahead along the route, each pulled back to just short of the first C-space polygon in
+   that lane (a lane with less than ``min_horizon_m`` free is no candidate). The cheapest
+   path wins; its cost is its length, plus ``lane_change_cost_m`` per lane changed, plus
+   twice the distance its target falls short of ``horizon_m``. The
+   ego's lane is planned first, and another lane only when the straight line to its target
+   (a lower bound of its cost) could still beat the best path found.
+4. Control: rear-axle pure pursuit on the path (look-ahead ``k v + L0``; where the chord to
+   the look-ahead point would cut a polygon's corner, the next path vertex is aimed at
+   instead), and IDM on the first polygon that the path, extended along its last segment,
+   runs into.
 5. No path: keep the lane (pure pursuit on the lane's centre line) and brake.
 """
 
 from __future__ import annotations
 
 import contextlib
+import dataclasses
 import math
 import time
 from dataclasses import dataclass, field
@@ -127,51 +136,102 @@ class PlanningAgent:
             self._region_key = id(drivable)
         return self._region
 
-    def _cspace(self, scene: Any) -> tuple[list[Polygon], list[Polygon], Boxes, int]:
-        """Swept C-space polygons for planning, present ones for the leader, their boxes,
-        and how many polygons were dropped because they cover the ego already."""
+    def _cspace(self, scene: Any) -> tuple[list[Polygon], list[Polygon], Boxes]:
+        """Swept C-space polygons for planning (the present one where the swept one covers
+        the ego's centre), present ones for the leader, and the boxes they come from."""
         ego = scene.ego
         others = scene.others
         centre = ego.center[0]
         reach = self.planner.horizon_m + WINDOW_MARGIN_M
         nearby = others.subset(np.flatnonzero(np.hypot(*(others.center - centre).T) <= reach))
         margin = self.planner.safety_margin_m
-        present = cspace_polygons(nearby, ego, margin, 0.0)
+        footprint = self.planner.footprint
+        present = cspace_polygons(nearby, ego, margin, 0.0, footprint)
         if not present:
-            return [], [], nearby, 0
+            return [], [], nearby
         horizon = self.planner.prediction_horizon_s
-        swept = cspace_polygons(nearby, ego, margin, horizon) if horizon > 0 else list(present)
+        if horizon <= 0:
+            return list(present), present, nearby
+        swept = cspace_polygons(nearby, ego, margin, horizon, footprint)
         covers = shapely.contains_xy(np.asarray(swept, dtype=object), centre[0], centre[1])
-        if not covers.any():
-            return swept, present, nearby, 0
-        still = shapely.contains_xy(np.asarray(present, dtype=object), centre[0], centre[1])
-        planning = [
-            p if not c else q
-            for p, q, c, bad in zip(swept, present, covers.tolist(), still.tolist(), strict=True)
-            if not bad
-        ]
-        return planning, present, nearby, int(still.sum())
+        planning = [q if c else p for p, q, c in zip(swept, present, covers.tolist(), strict=True)]
+        return planning, present, nearby
 
-    def _free_target(self, env: Any, polygons: list[Polygon], region: Any) -> list[Any]:
-        """Candidate targets, farthest free distance first per lane (current lane first)."""
+    @staticmethod
+    def _escape(
+        centre: np.ndarray, polygons: list[Polygon], region: Any
+    ) -> tuple[np.ndarray, list[Polygon], int]:
+        """Where to plan from when C-space polygons cover the ego's centre already.
+
+        The start moves to the nearest point just outside the covering polygons (the
+        path then begins by leaving them); if that point is not free either, the covering
+        polygons are dropped. Returns the start, the polygons to plan among, and how many
+        were dropped.
+        """
+        if not polygons:
+            return centre, polygons, 0
+        array = np.asarray(polygons, dtype=object)
+        inside = shapely.contains_xy(array, centre[0], centre[1])
+        if not inside.any():
+            return centre, polygons, 0
+        blob = shapely.union_all(array[inside])
+        point = shapely.Point(centre)
+        nearest = np.asarray(
+            shapely.get_coordinates(shapely.shortest_line(blob.boundary, point))[0]
+        )
+        away = nearest - centre
+        norm = float(np.hypot(*away))
+        if norm > 0:
+            start = nearest + away / norm * 0.05
+            free = not shapely.contains_xy(array, start[0], start[1]).any()
+            if free and (region is None or shapely.intersects_xy(region, start[0], start[1])):
+                return start, polygons, 0
+        kept = [p for p, k in zip(polygons, inside.tolist(), strict=True) if not k]
+        return centre, kept, int(inside.sum())
+
+    def _free_target(
+        self, env: Any, centre: np.ndarray, polygons: list[Polygon], region: Any
+    ) -> list[Any]:
+        """Candidate targets, one per lane: the ego's lane first, then left, then right.
+
+        A lane's target is its centre ``horizon_m`` ahead, pulled back to 1 m short of the
+        first C-space polygon on the chord from abreast of the ego to it (for the ego's own
+        lane, from the ego), so that a target never lies beyond a vehicle in its lane. A lane
+        whose free stretch is shorter than ``min_horizon_m`` is no candidate.
+        """
         u = env.unwrapped
         h, h_min = self.planner.horizon_m, self.planner.min_horizon_m
-        distances = sorted({h, max(h_min, 0.75 * h), max(h_min, 0.5 * h), h_min}, reverse=True)
+        offsets = (0, -1, 1)
+        far = {t.lane_offset: t for t in u.targets(h, offsets)}
+        near = {t.lane_offset: t for t in u.targets(0.0, offsets)}
         array = np.asarray(polygons, dtype=object)
-        chosen: dict[int, Any] = {}
-        offsets: tuple[int, ...] = (0, -1, 1)
-        for d in distances:
-            for t in u.targets(d, offsets):
-                x, y = float(t.point[0]), float(t.point[1])
-                if len(array) and shapely.contains_xy(array, x, y).any():
-                    continue
-                if region is not None and not shapely.intersects_xy(region, x, y):
-                    continue
-                chosen[t.lane_offset] = t
-            offsets = tuple(k for k in offsets if k not in chosen)
-            if not offsets:
-                break
-        return [chosen[k] for k in sorted(chosen, key=lambda k: (abs(k), k))]
+        out = []
+        for k in sorted(far, key=lambda k: (abs(k), k)):
+            target = far[k]
+            begin = centre if k == 0 or k not in near else near[k].point
+            if len(array):
+                line = LineString([begin, target.point])
+                hits = np.flatnonzero(shapely.intersects(line, array))
+                if len(hits):
+                    first = min(
+                        line.project(shapely.Point(c))
+                        for hit in hits.tolist()
+                        for c in shapely.get_coordinates(line.intersection(polygons[hit]))
+                    )
+                    free = first / max(line.length, 1e-9) * target.distance_m - 1.0
+                    if free < h_min:
+                        continue
+                    pulled = u.targets(free, (k,))
+                    if not pulled:
+                        continue
+                    target = pulled[0]
+            x, y = float(target.point[0]), float(target.point[1])
+            if region is not None and not shapely.intersects_xy(region, x, y):
+                continue
+            if len(array) and shapely.contains_xy(array, x, y).any():
+                continue
+            out.append(target)
+        return out
 
     # -- the step --------------------------------------------------------------------------------
     def act(self, env: Any) -> np.ndarray:
@@ -181,24 +241,28 @@ class PlanningAgent:
         scene = u.planning_scene()
         ego = scene.ego
         centre = ego.center[0]
-        polygons, present, nearby, dropped = self._cspace(scene)
+        polygons, present, nearby = self._cspace(scene)
         shrunk = self._shrunk_region(scene.drivable, 0.5 * float(ego.width[0]))
         reach = self.planner.horizon_m + WINDOW_MARGIN_M
         window = box(centre[0] - reach, centre[1] - reach, centre[0] + reach, centre[1] + reach)
         region = shrunk.intersection(window)
         if region.is_empty or region.geom_type not in ("Polygon", "MultiPolygon"):
             region = None
+        start, polygons, dropped = self._escape(centre, polygons, region)
         t1 = time.perf_counter()
 
         best: tuple[float, PlanResult, Any] | None = None
         last_result: PlanResult | None = None
         n_plans = 0
-        targets = self._free_target(env, polygons, region)
+        targets = self._free_target(env, start, polygons, region)
         if targets:
             prepared = prepare(polygons, region)
         for target in targets:
+            bound = self._cost(float(np.hypot(*(target.point - start))), target)
+            if best is not None and best[0] <= bound:
+                continue  # no path to this target can beat the best one found
             result = prepared.plan(
-                centre,
+                start,
                 target.point,
                 method=self.planner.method,
                 rho=self.planner.rho_deg,
@@ -207,11 +271,9 @@ class PlanningAgent:
             n_plans += 1
             last_result = result
             if result.found:
-                cost = result.length + self.planner.lane_change_cost_m * abs(target.lane_offset)
+                cost = self._cost(result.length, target)
                 if best is None or cost < best[0]:
                     best = (cost, result, target)
-                if target.lane_offset == 0 and len(result.path) == 2:
-                    break  # a straight path along the lane: nothing to weigh against
         t2 = time.perf_counter()
 
         speed = float(ego.speed[0])
@@ -219,7 +281,9 @@ class PlanningAgent:
         if best is not None:
             _, result, target = best
             path = np.asarray(result.path)
-            command = pure_pursuit(centre, heading, speed, path, self.pursuit)
+            if start is not centre:
+                path = np.vstack([centre, path])  # first leave the polygons that cover the ego
+            command = self._steer(centre, heading, speed, path, polygons)
             gap, closing = self._leader(path, present, nearby, float(ego.heading[0]), speed)
             accel = idm_acceleration(speed, gap, closing, self.speed)
             status = "found"
@@ -260,6 +324,40 @@ class PlanningAgent:
         )
         return action
 
+    def _steer(
+        self,
+        centre: np.ndarray,
+        heading: float,
+        speed: float,
+        path: np.ndarray,
+        polygons: list[Polygon],
+    ) -> Any:
+        """Pure pursuit on ``path``; where the chord to the look-ahead point would cut
+        through a C-space polygon (around a corner of the path), aim at the next path
+        vertex instead, whose chord is a path segment and so free."""
+        command = pure_pursuit(centre, heading, speed, path, self.pursuit)
+        if len(path) < 3 or not polygons:
+            return command
+        chord = LineString([centre, command.lookahead_point])
+        array = np.asarray(polygons, dtype=object)
+        if not shapely.relate_pattern(chord, array, "T********").any():
+            return command
+        gaps = np.hypot(*(path[1:] - centre).T)
+        k = 1 + int(np.argmax(gaps >= 1.0)) if (gaps >= 1.0).any() else len(path) - 1
+        rear = centre - 0.5 * self.pursuit.wheelbase_m * np.array(
+            [np.cos(heading), np.sin(heading)]
+        )
+        reach = max(float(np.hypot(*(path[k] - rear))), 1.0)
+        params = dataclasses.replace(self.pursuit, lookahead_gain_s=0.0, lookahead_min_m=reach)
+        return pure_pursuit(centre, heading, speed, path[k - 1 :], params)
+
+    def _cost(self, length_m: float, target: Any) -> float:
+        """Path cost of the target rule: length, plus ``lane_change_cost_m`` per lane
+        changed, plus twice the distance the target falls short of ``horizon_m`` (the way
+        still to go, and back)."""
+        shortfall = max(0.0, self.planner.horizon_m - float(target.distance_m))
+        return length_m + self.planner.lane_change_cost_m * abs(target.lane_offset) + 2 * shortfall
+
     def _leader(
         self,
         path: np.ndarray,
@@ -281,7 +379,10 @@ class PlanningAgent:
         if norm > 0:
             path = np.vstack([path, path[-1] + direction / norm * WINDOW_MARGIN_M])
         line = LineString(path)
-        hits = np.flatnonzero(shapely.intersects(line, np.asarray(present, dtype=object)))
+        array = np.asarray(present, dtype=object)
+        # A vehicle whose C-space covers the ego is alongside, not ahead on the path.
+        alongside = shapely.contains_xy(array, path[0, 0], path[0, 1])
+        hits = np.flatnonzero(shapely.intersects(line, array) & ~alongside)
         best_gap, closing = math.inf, 0.0
         for k in hits.tolist():
             coords = shapely.get_coordinates(line.intersection(present[k]))

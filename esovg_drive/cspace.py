@@ -97,11 +97,17 @@ def minkowski_sum_symmetric(centers: FloatArray, edges: FloatArray) -> FloatArra
     return vertices - vertices.mean(axis=1, keepdims=True) + centers[:, None, :]
 
 
+#: How the ego's footprint is summed: exactly, or as its bounding box in each other
+#: vehicle's frame (a conservative bound with 4 instead of 8 vertices per polygon).
+FOOTPRINTS = ("exact", "aligned")
+
+
 def cspace_polygons(
     others: Boxes,
     ego: Boxes,
     margin_m: float = 0.0,
     horizon_s: float = 0.0,
+    footprint: str = "exact",
 ) -> list[Polygon]:
     """C-space obstacles of ``others`` for the centre of the single box ``ego``.
 
@@ -111,7 +117,14 @@ def cspace_polygons(
     (the region it covers in a frame moving with the ego, from now to ``horizon_s``). With
     ``horizon_s = 0`` it is the exact C-space obstacle of a translating ego. All the shapes
     are centrally symmetric, so the sum is computed exactly from sorted edge vectors.
+
+    ``footprint="aligned"`` sums the ego's bounding box in each other vehicle's frame
+    instead of its footprint: a rectangle (a hexagon when swept) that contains the exact
+    polygon and exceeds it by at most ``L sin|d|`` for a heading difference ``d`` (9 cm at 1
+    degree for a 5 m car), with half the vertices, so half the graph nodes.
     """
+    if footprint not in FOOTPRINTS:
+        raise ValueError(f"footprint: expected one of {', '.join(FOOTPRINTS)}, got {footprint!r}")
     if len(ego) != 1:
         raise ValueError(f"ego: expected exactly one box, got {len(ego)}")
     if not (np.isfinite(margin_m) and margin_m >= 0):
@@ -121,9 +134,18 @@ def cspace_polygons(
     n = len(others)
     if n == 0:
         return []
-    edges = _box_edges(others.heading, others.length, others.width)
-    grown = _box_edges(ego.heading, ego.length + 2 * margin_m, ego.width + 2 * margin_m)
-    parts = [edges, np.broadcast_to(grown, (n, 4, 2))]
+    ego_length = float(ego.length[0]) + 2 * margin_m
+    ego_width = float(ego.width[0]) + 2 * margin_m
+    if footprint == "aligned":
+        d = np.abs(ego.heading[0] - others.heading)
+        c, s = np.abs(np.cos(d)), np.abs(np.sin(d))
+        length = others.length + ego_length * c + ego_width * s
+        width = others.width + ego_length * s + ego_width * c
+        parts = [_box_edges(others.heading, length, width)]
+    else:
+        edges = _box_edges(others.heading, others.length, others.width)
+        grown = _box_edges(ego.heading, np.array([ego_length]), np.array([ego_width]))
+        parts = [edges, np.broadcast_to(grown, (n, 4, 2))]
     centers = np.asarray(others.center, dtype=float)
     if horizon_s > 0:
         shift = (others.velocity - ego.velocity) * horizon_s

@@ -35,7 +35,7 @@ from esovg_drive.geometry import (
     polygon_edges,
 )
 from esovg_drive.search import astar_dense, dense_weights
-from esovg_drive.visibility import blocking_pairs, visible_pairs
+from esovg_drive.visibility import visible_pairs
 
 #: Planner methods: the paper's ESOVG, ESOVG that adds colliding obstacles instead of
 #: widening, and the conventional full visibility graph.
@@ -162,24 +162,29 @@ class _Problem:
         assert self._usable is not None
         return self._usable
 
-    def straight_is_free(self, start: FloatArray, goal: FloatArray) -> bool:
-        """Whether the segment start-goal is free (GEOS predicates; no rings needed).
+    def blocking(self, path: FloatArray, first_only: bool = False) -> IntArray:
+        """Merged obstacles whose interior the polyline ``path`` enters, and ``-1`` if it
+        leaves the planning region (GEOS predicates; no rings needed).
 
         Merged obstacles act as their union, so a zero-width gap between touching ones is
-        closed, and the planning region has the flush obstacles cut out.
+        closed, and the planning region has the flush obstacles cut out. With
+        ``first_only`` the answer stops at the first blocking obstacle found.
         """
-        line = shapely.LineString([start, goal])
+        line = shapely.LineString(path)
         region = self.planning_region
+        found: list[int] = []
         if region is not None and not region.covers(line):
-            return False
-        if not self.merged:
-            return True
-        assert self.tree is not None
-        hits = self.tree.query(line, predicate="intersects")
-        if len(hits) == 0:
-            return True
-        candidates = np.asarray(self.merged, dtype=object)[hits]
-        return not bool(shapely.relate_pattern(line, candidates, "T********").any())
+            found.append(-1)
+            if first_only:
+                return np.asarray(found, dtype=np.intp)
+        if self.merged:
+            assert self.tree is not None
+            hits = self.tree.query(line, predicate="intersects")
+            if len(hits):
+                candidates = np.asarray(self.merged, dtype=object)[hits]
+                inside = shapely.relate_pattern(line, candidates, "T********")
+                found.extend(hits[inside].tolist())
+        return np.asarray(found, dtype=np.intp)
 
 
 def _point_status(point: FloatArray, problem: _Problem) -> str | None:
@@ -508,7 +513,7 @@ def _solve(
     # A free straight segment is the shortest path, and ESOVG validates against every
     # obstacle anyway: check it first (its equilateral space would plan it at any rho).
     t = time.perf_counter()
-    direct = problem.straight_is_free(start_xy, goal_xy)
+    direct = len(problem.blocking(np.array([start_xy, goal_xy]), first_only=True)) == 0
     validate_s += time.perf_counter() - t
     if direct:
         t = time.perf_counter()
@@ -552,14 +557,13 @@ def _solve(
             status = PlanStatus.FOUND
             break
         t = time.perf_counter()
-        seg, edge = blocking_pairs(graph.path[:-1], graph.path[1:], problem.rings)
+        owners = problem.blocking(graph.path, first_only=method != "esovg-add")
         validate_s += time.perf_counter() - t
-        if len(seg) == 0:
+        if len(owners) == 0:
             status = PlanStatus.FOUND
             break
         widenings += 1
         if method == "esovg-add":
-            owners = problem.rings.owner[edge]
             added[owners[owners >= 0]] = True
         else:
             rho_now += rho_step

@@ -31,6 +31,7 @@ from dataclasses import dataclass, field, fields
 from pathlib import Path
 from typing import Any, Literal
 
+from esovg_drive.cspace import FOOTPRINTS
 from esovg_drive.planner import METHODS
 
 Kind = Literal["envs", "agents"]
@@ -187,8 +188,15 @@ class PlannerSettings:
     """Other vehicles' footprints are swept over this many seconds ahead, >= 0."""
     lane_change_cost_m: float = 2.0
     """Extra length charged for ending in another lane than the current one, >= 0."""
+    footprint: str = "aligned"
+    """C-space of the ego's footprint: ``"exact"`` (Minkowski sum at the ego's heading) or
+    ``"aligned"`` (its bounding box in each other vehicle's frame: a conservative bound
+    with half the vertices); see :func:`esovg_drive.cspace.cspace_polygons`."""
 
     def __post_init__(self) -> None:
+        if not isinstance(self.footprint, str) or self.footprint not in FOOTPRINTS:
+            choices = ", ".join(repr(m) for m in FOOTPRINTS)
+            raise _FieldError("footprint", f"expected one of {choices}, got {self.footprint!r}")
         if not isinstance(self.method, str) or self.method not in METHODS:
             choices = ", ".join(repr(m) for m in METHODS)
             raise _FieldError("method", f"expected one of {choices}, got {self.method!r}")

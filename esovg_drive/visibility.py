@@ -23,6 +23,8 @@ from esovg_drive.geometry import FloatArray, IntArray, Rings
 
 #: Candidate (segment, edge) pairs evaluated per numpy batch; bounds peak memory.
 BATCH_PAIRS = 1 << 18
+#: Up to this many (segment, edge) pairs, all are tested without the bounding-box filter.
+SMALL_PAIRS = 1 << 13
 
 
 def _cross(ax: FloatArray, ay: FloatArray, bx: FloatArray, by: FloatArray) -> FloatArray:
@@ -169,6 +171,12 @@ def blocking_pairs(p: FloatArray, q: FloatArray, rings: Rings) -> tuple[IntArray
     ``p`` and ``q`` are ``(M, 2)`` arrays of segment endpoints, none of them inside the
     forbidden set, with ``p[m] != q[m]``.
     """
+    if len(p) * rings.n_edges <= SMALL_PAIRS:
+        # Small problems: every pair at once is cheaper than the bounding-box filter.
+        m = np.repeat(np.arange(len(p)), rings.n_edges)
+        e = np.tile(np.arange(rings.n_edges), len(p))
+        hit = _blocking(p, q, m, e, rings)
+        return m[hit], e[hit]
     seg, grp = _candidate_pairs(p, q, rings)
     seg_out: list[IntArray] = []
     edge_out: list[IntArray] = []
