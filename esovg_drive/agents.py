@@ -195,9 +195,9 @@ class PlanningAgent:
         """Candidate targets, one per lane: the ego's lane first, then left, then right.
 
         A lane's target is its centre ``horizon_m`` ahead, pulled back to 1 m short of the
-        first C-space polygon on the chord from abreast of the ego to it (for the ego's own
-        lane, from the ego), so that a target never lies beyond a vehicle in its lane. A lane
-        whose free stretch is shorter than ``min_horizon_m`` is no candidate.
+        first C-space polygon on the lane's centre line from abreast of the ego to it, so
+        that a target never lies beyond a vehicle in its lane. A lane whose free stretch is
+        shorter than ``min_horizon_m`` is no candidate.
         """
         u = env.unwrapped
         h, h_min = self.planner.horizon_m, self.planner.min_horizon_m
@@ -208,23 +208,25 @@ class PlanningAgent:
         out = []
         for k in sorted(far, key=lambda k: (abs(k), k)):
             target = far[k]
-            begin = centre if k == 0 or k not in near else near[k].point
-            if len(array):
-                line = LineString([begin, target.point])
+            if len(array) and k in near:
+                line = LineString(u.lane_path(h, near[k].lane_index, near[k].point))
+                if k == 0:
+                    # The ego's own lane starts at the ego (not its projection).
+                    line = LineString(np.vstack([centre, np.asarray(line.coords)[1:]]))
                 hits = np.flatnonzero(shapely.intersects(line, array))
                 if len(hits):
-                    first = min(
+                    free = min(
                         line.project(shapely.Point(c))
                         for hit in hits.tolist()
                         for c in shapely.get_coordinates(line.intersection(polygons[hit]))
-                    )
-                    free = first / max(line.length, 1e-9) * target.distance_m - 1.0
+                    ) - 1.0
                     if free < h_min:
                         continue
-                    pulled = u.targets(free, (k,))
-                    if not pulled:
-                        continue
-                    target = pulled[0]
+                    if free < target.distance_m:
+                        pulled = u.targets(free, (k,))
+                        if not pulled:
+                            continue
+                        target = pulled[0]
             x, y = float(target.point[0]), float(target.point[1])
             if region is not None and not shapely.intersects_xy(region, x, y):
                 continue
@@ -242,7 +244,9 @@ class PlanningAgent:
         ego = scene.ego
         centre = ego.center[0]
         polygons, present, nearby = self._cspace(scene)
-        shrunk = self._shrunk_region(scene.drivable, 0.5 * float(ego.width[0]))
+        shrunk = self._shrunk_region(
+            scene.drivable, 0.5 * float(ego.width[0]) + self.planner.road_margin_m
+        )
         reach = self.planner.horizon_m + WINDOW_MARGIN_M
         window = box(centre[0] - reach, centre[1] - reach, centre[0] + reach, centre[1] + reach)
         region = shrunk.intersection(window)

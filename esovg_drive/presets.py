@@ -188,6 +188,9 @@ class PlannerSettings:
     """Other vehicles' footprints are swept over this many seconds ahead, >= 0."""
     lane_change_cost_m: float = 2.0
     """Extra length charged for ending in another lane than the current one, >= 0."""
+    road_margin_m: float = 0.5
+    """The drivable area is shrunk by half the ego's width plus this, >= 0 (room for the
+    corners of a car that is not parallel to the road's edge)."""
     footprint: str = "aligned"
     """C-space of the ego's footprint: ``"exact"`` (Minkowski sum at the ego's heading) or
     ``"aligned"`` (its bounding box in each other vehicle's frame: a conservative bound
@@ -212,6 +215,7 @@ class PlannerSettings:
         _non_negative(self, "safety_margin_m")
         _non_negative(self, "prediction_horizon_s")
         _non_negative(self, "lane_change_cost_m")
+        _non_negative(self, "road_margin_m")
 
 
 @dataclass(frozen=True)

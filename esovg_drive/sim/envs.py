@@ -166,12 +166,15 @@ class _ReplanningMixin:
             lane_offsets=lane_offsets,
         )
 
-    def lane_path(self, distance_m: float) -> np.ndarray:
-        """``(K, 2)`` centre line of the ego's lane ahead (for lane keeping)."""
+    def lane_path(
+        self, distance_m: float, lane_index: LaneIndex | None = None, position: Any = None
+    ) -> np.ndarray:
+        """``(K, 2)`` centre line ahead along the route, from abreast of ``position`` (the
+        ego's by default) on ``lane_index`` (the ego's lane by default)."""
         return lane_centerline(
             self.road.network,
-            tuple(self.vehicle.lane_index),  # type: ignore[arg-type]
-            np.asarray(self.vehicle.position, dtype=float),
+            tuple(lane_index or self.vehicle.lane_index),  # type: ignore[arg-type]
+            np.asarray(self.vehicle.position if position is None else position, dtype=float),
             distance_m,
             route=self.config["route"],
         )

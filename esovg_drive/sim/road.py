@@ -19,35 +19,50 @@ from esovg_drive.geometry import FloatArray
 LaneIndex = tuple[str, str, int]
 
 
-def lane_polygon(lane: Any, step_m: float = 1.0) -> Polygon:
+def lane_polygon(
+    lane: Any, step_m: float = 1.0, extend_start_m: float = 0.0, extend_end_m: float = 0.0
+) -> Polygon:
     """A lane's surface as a polygon: its borders sampled every ``step_m`` along it.
 
-    Straight lanes need only their end points; sine and circular lanes are sampled.
+    Straight lanes need only their end points; sine and circular lanes are sampled. The
+    lane may be extended past its start or end (its own geometry continued).
     """
     from highway_env.road.lane import StraightLane
 
     length = float(lane.length)
+    lo, hi = -float(extend_start_m), length + float(extend_end_m)
     if type(lane) is StraightLane:
-        s = np.array([0.0, length])
+        s = np.array([lo, hi])
     else:
-        s = np.linspace(0.0, length, max(2, int(np.ceil(length / step_m)) + 1))
-    half = np.array([lane.width_at(x) for x in s]) / 2.0
+        s = np.linspace(lo, hi, max(2, int(np.ceil((hi - lo) / step_m)) + 1))
+    half = np.array([lane.width_at(min(max(x, 0.0), length)) for x in s]) / 2.0
     left = np.array([lane.position(x, -w) for x, w in zip(s, half, strict=True)])
     right = np.array([lane.position(x, w) for x, w in zip(s, half, strict=True)])
     return Polygon(np.vstack([left, right[::-1]]))
 
 
 def drivable_area(
-    network: Any, step_m: float = 1.0, min_hole_m2: float = 1.0
+    network: Any, step_m: float = 1.0, min_hole_m2: float = 1.0, junction_m: float = 2.0
 ) -> Polygon | MultiPolygon:
     """Union of every lane of a highway-env ``RoadNetwork``.
 
-    Curved lanes sampled side by side leave slivers along their common border; a closing
-    of 5 cm welds them and holes smaller than ``min_hole_m2`` are dropped (the real holes,
-    such as a roundabout's central island, are far larger).
+    Where a lane continues into another (its end node has successors, or its start node
+    predecessors) it is extended by ``junction_m``: highway-env joins lanes end to end, and
+    where an entry meets a roundabout's ring the two surfaces barely overlap, so that the
+    area shrunk by half a car's width would otherwise fall apart at the junction. Curved
+    lanes sampled side by side leave slivers along their common border; a closing of 5 cm
+    welds them and holes smaller than ``min_hole_m2`` are dropped (the real holes, such as a
+    roundabout's central island, are far larger).
     """
-    lanes = network.lanes_list()
-    union = shapely.union_all([lane_polygon(lane, step_m) for lane in lanes])
+    graph = network.graph
+    ends = {to for _from, tos in graph.items() for to in tos}
+    polygons = []
+    for _from, tos in graph.items():
+        for _to, lanes in tos.items():
+            before = junction_m if _from in ends else 0.0
+            after = junction_m if graph.get(_to) else 0.0
+            polygons.extend(lane_polygon(lane, step_m, before, after) for lane in lanes)
+    union = shapely.union_all(polygons)
     union = union.buffer(0.05, join_style="mitre").buffer(-0.05, join_style="mitre")
 
     def clean(p: Polygon) -> Polygon:
