@@ -94,7 +94,10 @@ def minkowski_sum_symmetric(centers: FloatArray, edges: FloatArray) -> FloatArra
     order = np.argsort(angle, axis=1, kind="stable")
     ordered = np.take_along_axis(edges, order[..., None], axis=1)
     vertices = np.cumsum(ordered, axis=1)
-    return vertices - vertices.mean(axis=1, keepdims=True) + centers[:, None, :]
+    # A centrally symmetric polygon is centred on its bounding box's middle (the mean of
+    # the vertices is not: ties and the wrap of the angle order can unpair them).
+    middle = 0.5 * (vertices.min(axis=1, keepdims=True) + vertices.max(axis=1, keepdims=True))
+    return vertices - middle + centers[:, None, :]
 
 
 #: How the ego's footprint is summed: exactly, or as its bounding box in each other
@@ -152,4 +155,14 @@ def cspace_polygons(
         parts.append(np.stack([shift, -shift], axis=1))
         centers = centers + 0.5 * shift
     vertices = minkowski_sum_symmetric(centers, np.concatenate(parts, axis=1))
-    return list(shapely.polygons(vertices))
+    polygons = shapely.polygons(vertices)
+    bad = ~shapely.is_valid(polygons)
+    if bad.any():
+        # Rounding of zero-length or parallel edges can leave a sliver of self-overlap: the
+        # hull of the vertices is the same convex polygon, valid.
+        k = np.flatnonzero(bad)
+        rows = np.repeat(np.arange(len(k)), vertices.shape[1])
+        polygons[k] = shapely.convex_hull(
+            shapely.multipoints(vertices[k].reshape(-1, 2), indices=rows)
+        )
+    return list(polygons)

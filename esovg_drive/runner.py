@@ -33,7 +33,7 @@ EPISODE_FIELDS = (
     "env_step_p50_ms", "mean_considered", "mean_total", "n_no_path", "n_dropped", "error",
 )  # fmt: skip
 STEP_FIELDS = (
-    "episode", "step", "plan_ms", "env_step_ms", "cspace_ms", "planner_ms", "n_plans",
+    "episode", "step", "plan_ms", "env_step_ms", "cspace_ms", "planner_ms", "n_plans", "n_dropped",
     "obstacles_total", "obstacles_considered", "rho_deg", "widenings", "path_found",
     "path_length_m", "status", "x_m", "y_m", "heading_rad", "speed_mps", "crashed", "offroad",
 )  # fmt: skip
@@ -105,6 +105,7 @@ def run_episode(
                 "cspace_ms": round(report.cspace_ms, 4),
                 "planner_ms": round(report.planner_ms, 4),
                 "n_plans": report.n_plans,
+                "n_dropped": report.n_dropped,
                 "obstacles_total": report.obstacles_total,
                 "obstacles_considered": report.obstacles_considered,
                 "rho_deg": report.rho_deg,
@@ -142,7 +143,7 @@ def run_episode(
         else 0.0,
         "mean_total": float(np.mean([s["obstacles_total"] for s in steps])) if steps else 0.0,
         "n_no_path": sum(1 for s in steps if not s["path_found"]),
-        "n_dropped": sum(getattr(agent.last, "n_dropped", 0) for _ in ()),  # filled below
+        "n_dropped": sum(s["n_dropped"] for s in steps),
         "error": "",
     }
     return EpisodeResult(row, steps)

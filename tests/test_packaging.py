@@ -18,6 +18,7 @@ CORE_MODULES = [
     "esovg_drive.search",
     "esovg_drive.planner",
     "esovg_drive.cspace",
+    "esovg_drive.control",
 ]
 CORE_ALLOWED = {"numpy", "shapely", "esovg_drive", "__future__"}
 

@@ -132,7 +132,7 @@ def test_settings_are_floats() -> None:
     # The TOML files write some settings as integers; the dataclasses hold floats.
     planner = load_agent_preset("esovg").planner
     for f in dataclasses.fields(planner):
-        if f.name != "method":
+        if f.name not in ("method", "footprint"):  # the two string settings
             assert type(getattr(planner, f.name)) is float, f.name
 
 

@@ -85,6 +85,7 @@ class _ReplanningMixin:
     road: Any
     vehicle: Any
     time: float
+    steps: int
 
     @classmethod
     def default_config(cls) -> dict[str, Any]:
@@ -185,6 +186,12 @@ class _ReplanningMixin:
             bool(self.config["offroad_terminal"]) and self.ego_offroad()
         )
 
+    def _is_truncated(self) -> bool:
+        # Count steps: summing 1/15 s thirty times gives 1.9999999999999996 s, so highway-env's
+        # ``time >= duration`` ends a step late.
+        steps = round(float(self.config["duration"]) * float(self.config["policy_frequency"]))
+        return bool(self.steps >= steps)
+
     def _info(self, obs: Any, action: Any = None) -> dict[str, Any]:
         info: dict[str, Any] = super()._info(obs, action)  # type: ignore[misc]
         info["offroad"] = self.ego_offroad()
@@ -213,9 +220,6 @@ class EsovgMergeEnv(_ReplanningMixin, MergeEnv):
         config = super().default_config()
         config.update({"duration": 20, "route": ["a", "b", "c", "d"]})
         return config
-
-    def _is_truncated(self) -> bool:
-        return bool(self.time >= self.config["duration"])
 
 
 class EsovgRoundaboutEnv(_ReplanningMixin, RoundaboutEnv):

@@ -82,7 +82,7 @@ class Target:
     lane_offset: int
     """Lanes to the left (negative) or right (positive) of the ego's lane index."""
     distance_m: float
-    """Distance along the route from the ego's projection on its lane, m."""
+    """Distance along the route (on the ego's lane) from the ego's projection, m."""
 
 
 def _next_lane(network: Any, index: LaneIndex, route: Sequence[str]) -> LaneIndex | None:
@@ -137,18 +137,24 @@ def route_targets(
         index, lane, s = nxt, network.get_lane(nxt), 0.0
     _from, _to, base = index
     n_lanes = len(network.graph[_from][_to])
+    s_end = min(s + remaining, float(lane.length))
+    anchor = np.asarray(lane.position(s_end, 0.0), dtype=float)
+    start_s = max(float(network.get_lane(lane_index).local_coordinates(position)[0]), 0.0)
+    distance = travelled + s_end - (start_s if index == lane_index else 0.0)
     targets = []
     for offset in lane_offsets:
         k = base + offset
         if 0 <= k < n_lanes:
+            # Abreast of the point on the ego's lane (concentric lanes of a roundabout have
+            # different lengths for the same angle).
             target_lane = network.get_lane((_from, _to, k))
-            s_k = min(s + remaining, float(target_lane.length))
+            s_k = float(np.clip(target_lane.local_coordinates(anchor)[0], 0.0, target_lane.length))
             targets.append(
                 Target(
                     point=np.asarray(target_lane.position(s_k, 0.0), dtype=float),
                     lane_index=(_from, _to, k),
                     lane_offset=offset,
-                    distance_m=travelled + s_k - (s if index == lane_index else 0.0),
+                    distance_m=distance,
                 )
             )
     return targets

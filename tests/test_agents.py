@@ -1,0 +1,297 @@
+"""The agents (``esovg_drive.agents``) driving the registered environments of highway-env."""
+
+from __future__ import annotations
+
+import gymnasium as gym
+import numpy as np
+import pytest
+import shapely
+from highway_env.vehicle.behavior import IDMVehicle
+from highway_env.vehicle.kinematics import Vehicle
+from shapely.geometry import LineString, Point
+
+import esovg_drive  # noqa: F401  (registers the ids)
+from esovg_drive.agents import IdmAgent, PlanningAgent, make_agent
+from esovg_drive.presets import load_agent_preset
+from esovg_drive.sim import ENV_IDS
+
+HIGHWAY = "esovg_drive/Highway-v0"
+SMALL = {HIGHWAY: {"vehicles_count": 15}}
+
+
+def make(env_id: str, **config):
+    return gym.make(env_id, config={**SMALL.get(env_id, {}), **config})
+
+
+def planning_agent(name: str = "esovg") -> PlanningAgent:
+    agent = make_agent(load_agent_preset(name))
+    assert isinstance(agent, PlanningAgent)
+    return agent
+
+
+def crosses_interior(path: np.ndarray, polygon) -> bool:
+    keep = np.r_[True, np.any(np.diff(path, axis=0) != 0, axis=1)]
+    path = path[keep]
+    geom = LineString(path) if len(path) > 1 else Point(path[0])
+    return bool(geom.relate_pattern(polygon, "T********"))
+
+
+def check_report(agent: PlanningAgent, centre: np.ndarray) -> None:
+    """The step report's path starts at the ego and, once out of any polygon that covers
+    the ego already, enters no C-space polygon's interior."""
+    report = agent.last
+    assert report is not None
+    assert report.obstacles_total == len(report.polygons)
+    if not report.path_found:
+        return
+    path = np.asarray(report.path)
+    assert path.ndim == 2
+    assert path.shape[1] == 2
+    np.testing.assert_array_equal(path[0], centre)
+    assert np.isfinite(report.path_length_m)
+    polygons = np.asarray(report.polygons, dtype=object)
+    if len(polygons) == 0:
+        return
+    covering = shapely.contains_xy(polygons, centre[0], centre[1])
+    # an ego inside a polygon's margin first leaves it: check the path from there on
+    planned = path[1:] if covering.any() else path
+    for k, polygon in enumerate(report.polygons):
+        assert not crosses_interior(planned, polygon), f"path enters C-space polygon {k}"
+
+
+# --- the planning agent drives every environment ------------------------------------------------
+
+
+@pytest.mark.parametrize("env_id", sorted(ENV_IDS))
+def test_planning_agent_drives_40_steps(env_id: str) -> None:
+    env = make(env_id)
+    agent = planning_agent()
+    env.reset(seed=0)
+    agent.reset(env)
+    u = env.unwrapped
+    n_found = 0
+    for _ in range(40):
+        centre = np.array(u.vehicle.position, dtype=float)
+        action = agent.act(env)
+        assert isinstance(action, np.ndarray)
+        assert action.dtype == np.float32
+        assert action.shape == (2,)
+        assert np.all(np.abs(action) <= 1.0)
+        assert env.action_space.contains(action)
+        check_report(agent, centre)
+        n_found += agent.last.path_found
+        _, _, terminated, truncated, _ = env.step(action)
+        if terminated or truncated:
+            break
+    assert n_found > 0
+    env.close()
+
+
+def test_first_step_on_an_open_road_plans_a_path_from_the_ego() -> None:
+    env = make(HIGHWAY)
+    agent = planning_agent()
+    env.reset(seed=1)
+    agent.reset(env)
+    centre = np.array(env.unwrapped.vehicle.position, dtype=float)
+    agent.act(env)
+    report = agent.last
+    assert report.path_found
+    assert report.status == "found"
+    np.testing.assert_array_equal(report.path[0], centre)
+    # its length is the path's polyline length, at least the straight line to its end
+    path = np.asarray(report.path)
+    length = float(np.sum(np.hypot(*np.diff(path, axis=0).T)))
+    assert report.path_length_m == pytest.approx(length, rel=1e-9)
+    assert length >= float(np.hypot(*(path[-1] - path[0]))) - 1e-9
+    assert report.region is not None
+    assert report.region.buffer(1e-6).covers(LineString(path))
+    check_report(agent, centre)
+    env.close()
+
+
+def closed_loop(name: str, seed: int, steps: int) -> tuple[np.ndarray, list, list]:
+    """Ego states ``(x, y, heading, speed)`` after each step, the paths planned and the
+    (considered, total) obstacle counts, in dense traffic."""
+    env = make(HIGHWAY, vehicles_count=20, vehicles_density=2.0)
+    agent = planning_agent(name)
+    env.reset(seed=seed)
+    agent.reset(env)
+    u = env.unwrapped
+    rows, paths, counts = [], [], []
+    for _ in range(steps):
+        action = agent.act(env)
+        paths.append(np.asarray(agent.last.path).copy())
+        counts.append((agent.last.obstacles_considered, agent.last.obstacles_total))
+        _, _, terminated, truncated, _ = env.step(action)
+        v = u.vehicle
+        rows.append([v.position[0], v.position[1], v.heading, v.speed])
+        if terminated or truncated:
+            break
+    env.close()
+    return np.array(rows), paths, counts
+
+
+def test_esovg_and_vg_agents_drive_the_same_trajectory() -> None:
+    # Both planners return the exact shortest path, so the closed loops cannot drift apart.
+    assert load_agent_preset("vg").planner.method == "vg"
+    assert load_agent_preset("esovg").planner.method == "esovg"
+    esovg, esovg_paths, esovg_counts = closed_loop("esovg", seed=1, steps=60)
+    vg, vg_paths, vg_counts = closed_loop("vg", seed=1, steps=60)
+    assert len(esovg) == len(vg) > 10
+    np.testing.assert_array_equal(esovg, vg)
+    for a, b in zip(esovg_paths, vg_paths, strict=True):
+        np.testing.assert_array_equal(a, b)
+    assert np.ptp(esovg[:, 0]) > 10.0  # it did drive
+    # not a vacuous comparison: some paths bend around a car, and ESOVG left obstacles out
+    assert sum(len(p) > 2 for p in esovg_paths) >= 1
+    assert any(c < t for c, t in esovg_counts)
+    assert all(c == t for c, t in vg_counts)
+
+
+# --- the IDM baseline ---------------------------------------------------------------------------
+
+
+def test_idm_agent_replaces_the_ego_and_drives() -> None:
+    env = make(HIGHWAY, vehicles_count=10)
+    agent = make_agent(load_agent_preset("idm"))
+    assert isinstance(agent, IdmAgent)
+    env.reset(seed=2)
+    u = env.unwrapped
+    old = u.vehicle
+    state = (old.position.copy(), old.heading, old.speed)
+    agent.reset(env)
+    ego = u.vehicle
+    assert isinstance(ego, IDMVehicle)
+    assert ego is not old
+    assert old not in u.road.vehicles
+    assert u.road.vehicles.count(ego) == 1
+    assert u.controlled_vehicles == [ego]
+    np.testing.assert_array_equal(ego.position, state[0])
+    assert (ego.heading, ego.speed) == (state[1], state[2])
+    assert ego.target_speed == load_agent_preset("idm").controller.target_speed_mps
+    start = ego.position.copy()
+    for _ in range(30):
+        action = agent.act(env)
+        np.testing.assert_array_equal(action, np.zeros(2, np.float32))
+        assert agent.last.status == "idm"
+        _, _, terminated, truncated, _ = env.step(action)
+        assert u.vehicle is ego
+        if terminated or truncated:
+            break
+    assert ego.position[0] - start[0] > 10.0  # IDM drove it down the road
+    env.close()
+
+
+# --- hard cases ---------------------------------------------------------------------------------
+
+
+def empty_highway(seed: int = 0):
+    """A highway whose only vehicle is the ego, in lane ``("0", "1", 1)`` at 25 m/s."""
+    env = make(HIGHWAY, vehicles_count=3)
+    env.reset(seed=seed)
+    u = env.unwrapped
+    lane = u.road.network.get_lane(("0", "1", 1))
+    ego = u.vehicle
+    ego.position = np.asarray(lane.position(300.0, 0.0), dtype=float)
+    ego.heading = 0.0
+    ego.speed = 25.0
+    ego.on_state_update()
+    u.road.vehicles[:] = [ego]
+    return env, u
+
+
+def add_vehicle(u, x: float, y: float, speed: float = 0.0) -> Vehicle:
+    v = Vehicle(u.road, np.array([x, y], dtype=float), heading=0.0, speed=speed)
+    u.road.vehicles.append(v)
+    return v
+
+
+def test_a_vehicle_on_top_of_the_ego_does_not_break_the_agent() -> None:
+    env, u = empty_highway()
+    centre = np.array(u.vehicle.position, dtype=float)
+    add_vehicle(u, *centre, speed=25.0)
+    agent = planning_agent()
+    agent.reset(env)
+    action = agent.act(env)
+    assert np.all(np.abs(action) <= 1.0)
+    report = agent.last
+    covering = [p for p in report.polygons if p.contains(Point(centre))]
+    if report.n_dropped == 0:
+        # the fallback: the polygon is kept and the path first leaves it
+        assert len(covering) == 1
+        assert report.path_found
+        path = np.asarray(report.path)
+        np.testing.assert_array_equal(path[0], centre)
+        assert not covering[0].contains(Point(path[1]))
+        assert covering[0].exterior.distance(Point(path[1])) < 0.1
+    else:
+        assert report.n_dropped == 1
+        assert covering == []
+    check_report(agent, centre)
+    env.close()
+
+
+def test_a_covering_polygon_with_no_way_out_is_dropped_and_counted() -> None:
+    # ego in the outer lane 0, the other car 0.5 m to the inner side of it: the nearest way
+    # out of its C-space is across the road edge, outside the region.
+    env, u = empty_highway()
+    lane0 = u.road.network.get_lane(("0", "1", 0))
+    ego = u.vehicle
+    ego.position = np.asarray(lane0.position(300.0, 0.0), dtype=float)
+    ego.on_state_update()
+    inward = np.asarray(lane0.position(300.0, 0.5), dtype=float)
+    add_vehicle(u, *inward, speed=25.0)
+    agent = planning_agent()
+    agent.reset(env)
+    centre = np.array(ego.position, dtype=float)
+    action = agent.act(env)
+    assert np.all(np.abs(action) <= 1.0)
+    report = agent.last
+    assert report.n_dropped == 1
+    assert not any(p.contains(Point(centre)) for p in report.polygons)
+    check_report(agent, centre)
+    env.close()
+
+
+def test_a_swept_polygon_over_the_ego_falls_back_to_the_present_one() -> None:
+    # a faster car 9 m behind in the ego's lane: swept 1 s ahead it covers the ego's centre,
+    # at present it does not, so the present polygon is planned around.
+    env, u = empty_highway()
+    centre = np.array(u.vehicle.position, dtype=float)
+    add_vehicle(u, centre[0] - 9.0, centre[1], speed=40.0)
+    agent = planning_agent()
+    agent.reset(env)
+    agent.act(env)
+    report = agent.last
+    assert report.n_dropped == 0
+    assert len(report.polygons) == 1
+    (polygon,) = report.polygons
+    assert not polygon.contains(Point(centre))
+    assert polygon.bounds[2] < centre[0]  # the present polygon ends behind the ego
+    check_report(agent, centre)
+    env.close()
+
+
+def test_a_wall_of_stopped_cars_makes_the_agent_brake_without_a_path() -> None:
+    env, u = empty_highway()
+    ego = u.vehicle
+    x_wall = ego.position[0] + 45.0
+    for lane in u.road.network.graph["0"]["1"]:
+        s, _ = lane.local_coordinates(np.array([x_wall, 0.0]))
+        add_vehicle(u, *lane.position(s, 0.0), speed=0.0)
+    agent = planning_agent()
+    agent.reset(env)
+    action = agent.act(env)
+    report = agent.last
+    assert report.path_found is False
+    assert report.target is None
+    assert action[0] < 0.0  # braking
+    assert report.status != "found"
+    # and it keeps braking while it closes in
+    for _ in range(10):
+        _, _, terminated, _, _ = env.step(action)
+        assert not terminated
+        action = agent.act(env)
+        assert not agent.last.path_found
+        assert action[0] < 0.0 or ego.speed < 1e-6
+    env.close()
