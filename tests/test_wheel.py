@@ -95,7 +95,16 @@ def test_installed_wheel_loads_presets_by_name_from_anywhere(wheel: Path, tmp_pa
         ours = {sysconfig.get_paths()["purelib"], sysconfig.get_paths()["platlib"]}
         Path(purelib).mkdir(parents=True, exist_ok=True)
         (Path(purelib) / "_outer_site.pth").write_text("".join(f"{p}\n" for p in sorted(ours)))
-    proc = pip("--python", str(python), "install", "--no-deps", "--no-index", str(wheel), cwd=venv)
+    proc = pip(
+        "--python",
+        str(python),
+        "install",
+        "--no-deps",
+        "--no-index",
+        "--ignore-installed",
+        str(wheel),
+        cwd=venv,
+    )
     assert proc.returncode == 0, proc.stderr
     work = tmp_path / "elsewhere"
     work.mkdir()
