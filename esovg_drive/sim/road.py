@@ -42,7 +42,11 @@ def lane_polygon(
 
 
 def drivable_area(
-    network: Any, step_m: float = 1.0, min_hole_m2: float = 1.0, junction_m: float = 2.0
+    network: Any,
+    step_m: float = 2.0,
+    min_hole_m2: float = 1.0,
+    junction_m: float = 2.0,
+    fillet_m: float = 1.5,
 ) -> Polygon | MultiPolygon:
     """Union of every lane of a highway-env ``RoadNetwork``.
 
@@ -50,9 +54,11 @@ def drivable_area(
     predecessors) it is extended by ``junction_m``: highway-env joins lanes end to end, and
     where an entry meets a roundabout's ring the two surfaces barely overlap, so that the
     area shrunk by half a car's width would otherwise fall apart at the junction. Curved
-    lanes sampled side by side leave slivers along their common border; a closing of 5 cm
-    welds them and holes smaller than ``min_hole_m2`` are dropped (the real holes, such as a
-    roundabout's central island, are far larger).
+    lanes sampled side by side leave slivers along their common border, and where lanes
+    meet at an angle traffic cuts the corner (highway-env's own drivers do, by up to a metre
+    at a roundabout's entries): a morphological closing of ``fillet_m`` welds the slivers and
+    rounds such inner corners, and holes smaller than ``min_hole_m2`` are dropped (the real
+    holes, such as a roundabout's central island, are far larger).
     """
     graph = network.graph
     ends = {to for _from, tos in graph.items() for to in tos}
@@ -63,7 +69,7 @@ def drivable_area(
             after = junction_m if graph.get(_to) else 0.0
             polygons.extend(lane_polygon(lane, step_m, before, after) for lane in lanes)
     union = shapely.union_all(polygons)
-    union = union.buffer(0.05, join_style="mitre").buffer(-0.05, join_style="mitre")
+    union = union.buffer(fillet_m, join_style="mitre").buffer(-fillet_m, join_style="mitre")
 
     def clean(p: Polygon) -> Polygon:
         return Polygon(p.exterior, [r for r in p.interiors if Polygon(r).area >= min_hole_m2])
