@@ -260,7 +260,7 @@ class PlanningAgent:
         n_plans = 0
         targets = self._free_target(env, start, polygons, region)
         if targets:
-            prepared = prepare(polygons, region)
+            prepared = prepare(polygons, region, check=False)  # valid by construction
         for target in targets:
             bound = self._cost(float(np.hypot(*(target.point - start))), target)
             if best is not None and best[0] <= bound:

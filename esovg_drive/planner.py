@@ -402,8 +402,12 @@ class PreparedObstacles:
         )
 
 
-def prepare(obstacles: Any, region: Any = None) -> PreparedObstacles:
+def prepare(obstacles: Any, region: Any = None, check: bool = True) -> PreparedObstacles:
     """Check, merge and index ``obstacles`` and ``region`` (as in :func:`plan`) once.
+
+    ``check=False`` skips the input checks, for shapely polygons known to be valid (such
+    as those of :func:`esovg_drive.cspace.cspace_polygons`); invalid input then gives
+    undefined results instead of an error.
 
     >>> from shapely.geometry import box
     >>> scene = prepare([box(1, -1, 3, 2)])
@@ -411,7 +415,10 @@ def prepare(obstacles: Any, region: Any = None) -> PreparedObstacles:
     [4.828427, 4.0]
     """
     t0 = time.perf_counter()
-    problem = _prepare(as_obstacles(obstacles), as_region(region))
+    if check:
+        problem = _prepare(as_obstacles(obstacles), as_region(region))
+    else:
+        problem = _prepare(list(obstacles), region)
     return PreparedObstacles(problem, time.perf_counter() - t0)
 
 
