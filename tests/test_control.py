@@ -9,10 +9,8 @@ from __future__ import annotations
 
 import ast
 import dataclasses
-import doctest
 import math
 import re
-import subprocess
 import sys
 from pathlib import Path
 
@@ -65,21 +63,7 @@ def test_control_imports_numpy_and_the_standard_library_only() -> None:
     assert roots - set(sys.stdlib_module_names) == {"numpy"}
 
 
-def test_control_does_not_import_the_simulator() -> None:
-    # gymnasium itself may be loaded: importing the package registers its environments.
-    code = (
-        "import sys, esovg_drive.control; "
-        "bad = [m for m in ('highway_env', 'pygame') if m in sys.modules]; "
-        "print(','.join(bad)); sys.exit(1 if bad else 0)"
-    )
-    proc = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True)
-    assert proc.returncode == 0, f"control imported {proc.stdout.strip()}"
-
-
-def test_doctests() -> None:
-    failures, attempted = doctest.testmod(control, optionflags=doctest.NORMALIZE_WHITESPACE)
-    assert attempted > 0
-    assert failures == 0
+# Importing the package without the simulator, and the doctests: tests/test_packaging.py.
 
 
 # --- geometry -----------------------------------------------------------------------------
