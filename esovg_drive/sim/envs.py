@@ -51,7 +51,7 @@ from highway_env.envs.merge_env import MergeEnv
 from highway_env.envs.roundabout_env import RoundaboutEnv
 from shapely.geometry import MultiPolygon, Polygon
 
-from esovg_drive.cspace import Boxes, box_corners
+from esovg_drive.cspace import Boxes
 from esovg_drive.sim.road import LaneIndex, Target, drivable_area, lane_centerline, route_targets
 
 #: Config keys this package adds to highway-env's.
@@ -232,9 +232,3 @@ class EsovgRoundaboutEnv(_ReplanningMixin, RoundaboutEnv):
             {"duration": 11, "route": ["ser", "ses", "se", "ex", "ee", "nx", "nxs", "nxr"]}
         )
         return config
-
-
-def ego_footprint(scene: PlanningScene) -> Polygon:
-    """The ego's footprint polygon in the world frame."""
-    e = scene.ego
-    return Polygon(box_corners(e.center, e.heading, e.length, e.width)[0])
