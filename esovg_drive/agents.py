@@ -73,12 +73,21 @@ class StepReport:
     cspace_ms: float = 0.0
     planner_ms: float = 0.0
     control_ms: float = 0.0
+    prepare_ms: float = 0.0
+    """Planner phases, summed over the step's ``plan`` calls (``planner_ms`` holds them all,
+    plus target selection)."""
+    filter_ms: float = 0.0
+    graph_ms: float = 0.0
+    search_ms: float = 0.0
+    validate_ms: float = 0.0
     path: np.ndarray = field(default_factory=lambda: np.zeros((0, 2)), repr=False)
     lookahead_point: np.ndarray | None = field(default=None, repr=False)
     polygons: tuple[Polygon, ...] = field(default=(), repr=False)
     considered_indices: np.ndarray = field(default_factory=lambda: np.zeros(0, int), repr=False)
     region: Polygon | MultiPolygon | None = field(default=None, repr=False)
     target: np.ndarray | None = field(default=None, repr=False)
+    start: np.ndarray | None = field(default=None, repr=False)
+    """Where the plan started (the ego's centre, or just outside a polygon covering it)."""
 
 
 def _action_scale(env: Any) -> tuple[tuple[float, float], tuple[float, float]]:
@@ -258,9 +267,12 @@ class PlanningAgent:
         best: tuple[float, PlanResult, Any] | None = None
         last_result: PlanResult | None = None
         n_plans = 0
+        phases = np.zeros(5)  # prepare, filter, graph, search, validate (s)
         targets = self._free_target(env, start, polygons, region)
         if targets:
+            tp = time.perf_counter()
             prepared = prepare(polygons, region, check=False)  # valid by construction
+            phases[0] += time.perf_counter() - tp
         for target in targets:
             bound = self._cost(float(np.hypot(*(target.point - start))), target)
             if best is not None and best[0] <= bound:
@@ -274,6 +286,8 @@ class PlanningAgent:
             )
             n_plans += 1
             last_result = result
+            tm = result.timings
+            phases += (tm.prepare_s, tm.filter_s, tm.graph_s, tm.search_s, tm.validate_s)
             if result.found:
                 cost = self._cost(result.length, target)
                 if best is None or cost < best[0]:
@@ -317,6 +331,11 @@ class PlanningAgent:
             cspace_ms=(t1 - t0) * 1e3,
             planner_ms=(t2 - t1) * 1e3,
             control_ms=(t3 - t2) * 1e3,
+            prepare_ms=float(phases[0]) * 1e3,
+            filter_ms=float(phases[1]) * 1e3,
+            graph_ms=float(phases[2]) * 1e3,
+            search_ms=float(phases[3]) * 1e3,
+            validate_ms=float(phases[4]) * 1e3,
             path=path,
             lookahead_point=command.lookahead_point,
             polygons=tuple(polygons),
@@ -325,6 +344,7 @@ class PlanningAgent:
             ),
             region=region,
             target=best[2].point if best is not None else None,
+            start=start,
         )
         return action
 

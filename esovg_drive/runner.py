@@ -33,14 +33,16 @@ EPISODE_FIELDS = (
     "env_step_p50_ms", "mean_considered", "mean_total", "n_no_path", "n_dropped", "error",
 )  # fmt: skip
 STEP_FIELDS = (
-    "episode", "step", "plan_ms", "env_step_ms", "cspace_ms", "planner_ms", "n_plans", "n_dropped",
+    "episode", "step", "plan_ms", "env_step_ms", "cspace_ms", "planner_ms", "prepare_ms",
+    "filter_ms", "graph_ms", "search_ms", "validate_ms", "control_ms", "n_plans", "n_dropped",
     "obstacles_total", "obstacles_considered", "rho_deg", "widenings", "path_found",
     "path_length_m", "status", "x_m", "y_m", "heading_rad", "speed_mps", "crashed", "offroad",
 )  # fmt: skip
 #: Columns that hold wall-clock timings (they differ between otherwise identical runs).
 TIMING_FIELDS = frozenset(
-    {"plan_ms", "env_step_ms", "cspace_ms", "planner_ms", "plan_p50_ms", "plan_p99_ms",
-     "plan_max_ms", "env_step_p50_ms"}
+    {"plan_ms", "env_step_ms", "cspace_ms", "planner_ms", "prepare_ms", "filter_ms", "graph_ms",
+     "search_ms", "validate_ms", "control_ms", "plan_p50_ms", "plan_p99_ms", "plan_max_ms",
+     "env_step_p50_ms"}
 )  # fmt: skip
 
 
@@ -104,6 +106,12 @@ def run_episode(
                 "env_step_ms": round(env_ms[-1], 4),
                 "cspace_ms": round(report.cspace_ms, 4),
                 "planner_ms": round(report.planner_ms, 4),
+                "prepare_ms": round(report.prepare_ms, 4),
+                "filter_ms": round(report.filter_ms, 4),
+                "graph_ms": round(report.graph_ms, 4),
+                "search_ms": round(report.search_ms, 4),
+                "validate_ms": round(report.validate_ms, 4),
+                "control_ms": round(report.control_ms, 4),
                 "n_plans": report.n_plans,
                 "n_dropped": report.n_dropped,
                 "obstacles_total": report.obstacles_total,
