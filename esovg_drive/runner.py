@@ -19,7 +19,7 @@ import time
 import traceback
 from dataclasses import dataclass
 from pathlib import Path
-from typing import Any
+from typing import Any, Protocol
 
 import numpy as np
 from tqdm import tqdm
@@ -46,6 +46,29 @@ TIMING_FIELDS = frozenset(
 )  # fmt: skip
 
 
+class StepObserver(Protocol):
+    """Watches one episode (snapshots, video); its time is not counted in any timing column."""
+
+    def on_reset(self, env: Any, agent: Any, episode: int) -> None:
+        """After ``env.reset`` and ``agent.reset``."""
+
+    def on_step(self, env: Any, agent: Any, episode: int, step: int) -> None:
+        """After ``agent.act`` and before ``env.step``: ``agent.last`` matches the env's state."""
+
+    def on_end(self, env: Any, agent: Any, episode: int) -> None:
+        """After the episode's last step (also when it raised)."""
+
+
+class ObserverFactory(Protocol):
+    """Plain, picklable settings that make one :class:`StepObserver` per episode."""
+
+    render_mode: str | None
+    """The render mode the env must be made with (``"rgb_array"`` for frames), or None."""
+
+    def __call__(self, out: Path, episode: int) -> StepObserver:
+        """The observer of ``episode`` of a run writing into ``out``."""
+
+
 def make_env(preset: EnvPreset, render_mode: str | None = None) -> Any:
     """``gymnasium.make`` the preset's environment with its config."""
     import gymnasium as gym
@@ -68,11 +91,33 @@ def _percentile(values: list[float], q: float) -> float:
 
 
 def run_episode(
-    env: Any, agent: Any, episode: int, seed: int, max_steps: int | None
+    env: Any,
+    agent: Any,
+    episode: int,
+    seed: int,
+    max_steps: int | None,
+    observer: StepObserver | None = None,
 ) -> EpisodeResult:
     """Run one seeded episode; exceptions propagate (the caller records them)."""
     env.reset(seed=seed)
     agent.reset(env)
+    if observer is not None:
+        observer.on_reset(env, agent, episode)
+    try:
+        return _episode_loop(env, agent, episode, seed, max_steps, observer)
+    finally:
+        if observer is not None:
+            observer.on_end(env, agent, episode)
+
+
+def _episode_loop(
+    env: Any,
+    agent: Any,
+    episode: int,
+    seed: int,
+    max_steps: int | None,
+    observer: StepObserver | None,
+) -> EpisodeResult:
     u = env.unwrapped
     steps: list[dict[str, Any]] = []
     plan_ms: list[float] = []
@@ -89,6 +134,11 @@ def run_episode(
         t0 = time.perf_counter()
         action = agent.act(env)
         t1 = time.perf_counter()
+        if observer is not None:
+            observer.on_step(env, agent, episode, k)
+            t1b = time.perf_counter()
+        else:
+            t1b = t1
         _, _, terminated, truncated, info = env.step(action)
         t2 = time.perf_counter()
         ego = u.vehicle
@@ -97,7 +147,7 @@ def run_episode(
         position = new_position
         report = agent.last
         plan_ms.append((t1 - t0) * 1e3)
-        env_ms.append((t2 - t1) * 1e3)
+        env_ms.append((t2 - t1b) * 1e3)
         steps.append(
             {
                 "episode": episode,
@@ -198,8 +248,12 @@ def run(
     out: Path,
     progress: bool = True,
     max_steps: int | None = None,
+    observer: ObserverFactory | None = None,
 ) -> RunSummary:
-    """Run ``episodes`` seeded episodes (seeds ``seed, seed + 1, ...``) headless into ``out``."""
+    """Run ``episodes`` seeded episodes (seeds ``seed, seed + 1, ...``) headless into ``out``.
+
+    ``observer`` makes a :class:`StepObserver` per episode (snapshots, video).
+    """
     from esovg_drive.agents import make_agent
 
     if episodes < 1:
@@ -219,7 +273,8 @@ def run(
             extra_packages=("gymnasium", "highway-env"),
         ),
     )
-    env = make_env(env_preset)
+    render_mode = observer.render_mode if observer is not None else None
+    env = make_env(env_preset, render_mode)
     agent = make_agent(agent_preset)
     plan_all: list[float] = []
     env_all: list[float] = []
@@ -238,7 +293,8 @@ def run(
         for i in bar:
             episode_seed = seed + i
             try:
-                result = run_episode(env, agent, i, episode_seed, cap)
+                watcher = observer(out, i) if observer is not None else None
+                result = run_episode(env, agent, i, episode_seed, cap, watcher)
             except Exception as exc:  # an episode that raises is recorded; the run goes on
                 row = {key: "" for key in EPISODE_FIELDS}
                 row.update(
@@ -257,7 +313,7 @@ def run(
                 try:
                     env.close()
                 finally:
-                    env = make_env(env_preset)
+                    env = make_env(env_preset, render_mode)
                 continue
             step_writer.write_many(result.steps)
             ep_writer.write(result.row)
