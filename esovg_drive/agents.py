@@ -55,6 +55,8 @@ from esovg_drive.presets import AgentPreset, ControllerSettings, PlannerSettings
 
 #: Distance beyond the planning horizon within which other vehicles are kept, m.
 WINDOW_MARGIN_M = 30.0
+#: Grid step of the planning region's window (see ``PlanningAgent._planning_region``), m.
+REGION_CELL_M = 25.0
 
 
 @dataclass(frozen=True)
@@ -74,8 +76,8 @@ class StepReport:
     planner_ms: float = 0.0
     control_ms: float = 0.0
     prepare_ms: float = 0.0
-    """Planner phases, summed over the step's ``plan`` calls (``planner_ms`` holds them all,
-    plus target selection)."""
+    """Planner phases: the shared preparation, then the others summed over the step's
+    ``plan`` calls (``planner_ms`` holds them all, plus target selection)."""
     filter_ms: float = 0.0
     graph_ms: float = 0.0
     search_ms: float = 0.0
@@ -128,6 +130,7 @@ class PlanningAgent:
         self.last: StepReport | None = None
         self._region_key: int | None = None
         self._region: Polygon | MultiPolygon | None = None
+        self._windows: dict[tuple[int, int], Polygon | MultiPolygon | None] = {}
 
     @classmethod
     def from_preset(cls, preset: AgentPreset) -> PlanningAgent:
@@ -143,7 +146,33 @@ class PlanningAgent:
         if self._region_key != id(drivable):
             self._region = drivable.buffer(-half_width, join_style="mitre")
             self._region_key = id(drivable)
+            self._windows = {}
         return self._region
+
+    def _planning_region(
+        self, drivable: Polygon | MultiPolygon, half_width: float, centre: np.ndarray
+    ) -> Polygon | MultiPolygon | None:
+        """The shrunk drivable area within a square window around the ego.
+
+        The window reaches at least ``horizon_m + WINDOW_MARGIN_M`` from the ego in every
+        direction; its sides snap to a grid of ``REGION_CELL_M`` so that the clipped region
+        (cached, and prepared) is reused while the ego stays in one cell.
+        """
+        shrunk = self._shrunk_region(drivable, half_width)
+        reach = self.planner.horizon_m + WINDOW_MARGIN_M
+        cell = (int(centre[0] // REGION_CELL_M), int(centre[1] // REGION_CELL_M))
+        if cell not in self._windows:
+            lo = np.array(cell, dtype=float) * REGION_CELL_M - reach
+            hi = lo + REGION_CELL_M + 2 * reach
+            region = shrunk.intersection(box(lo[0], lo[1], hi[0], hi[1]))
+            if region.is_empty or region.geom_type not in ("Polygon", "MultiPolygon"):
+                region = None
+            else:
+                shapely.prepare(region)
+            if len(self._windows) > 64:
+                self._windows.clear()
+            self._windows[cell] = region
+        return self._windows[cell]
 
     def _cspace(self, scene: Any) -> tuple[list[Polygon], list[Polygon], Boxes]:
         """Swept C-space polygons for planning (the present one where the swept one covers
@@ -218,17 +247,14 @@ class PlanningAgent:
         for k in sorted(far, key=lambda k: (abs(k), k)):
             target = far[k]
             if len(array) and k in near:
-                line = LineString(u.lane_path(h, near[k].lane_index, near[k].point))
+                ahead = u.lane_path(h, near[k].lane_index, near[k].point)
                 if k == 0:
-                    # The ego's own lane starts at the ego (not its projection).
-                    line = LineString(np.vstack([centre, np.asarray(line.coords)[1:]]))
+                    ahead = np.vstack([centre, ahead[1:]])  # the ego's lane starts at the ego
+                line = LineString(ahead)
                 hits = np.flatnonzero(shapely.intersects(line, array))
                 if len(hits):
-                    free = min(
-                        line.project(shapely.Point(c))
-                        for hit in hits.tolist()
-                        for c in shapely.get_coordinates(line.intersection(polygons[hit]))
-                    ) - 1.0
+                    met = shapely.get_coordinates(shapely.intersection(line, array[hits]))
+                    free = float(shapely.line_locate_point(line, shapely.points(met)).min()) - 1.0
                     if free < h_min:
                         continue
                     if free < target.distance_m:
@@ -253,14 +279,9 @@ class PlanningAgent:
         ego = scene.ego
         centre = ego.center[0]
         polygons, present, nearby = self._cspace(scene)
-        shrunk = self._shrunk_region(
-            scene.drivable, 0.5 * float(ego.width[0]) + self.planner.road_margin_m
+        region = self._planning_region(
+            scene.drivable, 0.5 * float(ego.width[0]) + self.planner.road_margin_m, centre
         )
-        reach = self.planner.horizon_m + WINDOW_MARGIN_M
-        window = box(centre[0] - reach, centre[1] - reach, centre[0] + reach, centre[1] + reach)
-        region = shrunk.intersection(window)
-        if region.is_empty or region.geom_type not in ("Polygon", "MultiPolygon"):
-            region = None
         start, polygons, dropped = self._escape(centre, polygons, region)
         t1 = time.perf_counter()
 
@@ -270,9 +291,8 @@ class PlanningAgent:
         phases = np.zeros(5)  # prepare, filter, graph, search, validate (s)
         targets = self._free_target(env, start, polygons, region)
         if targets:
-            tp = time.perf_counter()
             prepared = prepare(polygons, region, check=False)  # valid by construction
-            phases[0] += time.perf_counter() - tp
+            phases[0] = prepared.prepare_s
         for target in targets:
             bound = self._cost(float(np.hypot(*(target.point - start))), target)
             if best is not None and best[0] <= bound:
@@ -287,7 +307,7 @@ class PlanningAgent:
             n_plans += 1
             last_result = result
             tm = result.timings
-            phases += (tm.prepare_s, tm.filter_s, tm.graph_s, tm.search_s, tm.validate_s)
+            phases[1:] += (tm.filter_s, tm.graph_s, tm.search_s, tm.validate_s)
             if result.found:
                 cost = self._cost(result.length, target)
                 if best is None or cost < best[0]:

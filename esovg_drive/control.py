@@ -143,64 +143,70 @@ def _project(path: FloatArray, position: FloatArray) -> _Projection:
     continues along the segment's extension: a position past the goal projects onto the
     ray beyond it, never back onto the goal. (Treating the ray as part of the path for
     every position would let it steal the projection from earlier parts it passes near.)
+
+    Plain floats: paths are a few vertices long, where numpy's per-call cost dominates.
     """
-    if len(path) == 1:
-        return _Projection(0, 0.0, path[0].copy(), float(np.hypot(*(position - path[0]))))
-    start = path[:-1]
-    d = path[1:] - start
-    length_sq = np.einsum("ij,ij->i", d, d)
-    rel = position - start
-    along = np.einsum("ij,ij->i", rel, d)
-    t = np.divide(along, length_sq, out=np.zeros_like(along), where=length_sq > 0)
-    clipped = np.clip(t, 0.0, 1.0)
-    foot = start + clipped[:, None] * d
-    dist = np.hypot(*(position - foot).T)
-    i = int(np.argmin(dist))
-    last = len(d) - 1
-    if i == last and t[i] > 1.0:  # past the goal: onto the extension
-        point = start[i] + t[i] * d[i]
-        return _Projection(i, float(t[i]), point, float(np.hypot(*(position - point))))
-    return _Projection(i, float(clipped[i]), foot[i], float(dist[i]))
+    px, py = float(position[0]), float(position[1])
+    points = path.tolist()
+    if len(points) == 1:
+        x0, y0 = points[0]
+        return _Projection(0, 0.0, path[0].copy(), math.hypot(px - x0, py - y0))
+    best = (math.inf, 0, 0.0, 0.0, 0.0, 0.0)  # distance, segment, t, clipped t, foot x, y
+    for i in range(len(points) - 1):
+        (ax, ay), (bx, by) = points[i], points[i + 1]
+        dx, dy = bx - ax, by - ay
+        length_sq = dx * dx + dy * dy
+        t = ((px - ax) * dx + (py - ay) * dy) / length_sq if length_sq > 0 else 0.0
+        c = min(max(t, 0.0), 1.0)
+        fx, fy = ax + c * dx, ay + c * dy
+        dist = math.hypot(px - fx, py - fy)
+        if dist < best[0]:
+            best = (dist, i, t, c, fx, fy)
+    dist, i, t, c, fx, fy = best
+    if i == len(points) - 2 and t > 1.0:  # past the goal: onto the extension
+        (ax, ay), (bx, by) = points[i], points[i + 1]
+        x, y = ax + t * (bx - ax), ay + t * (by - ay)
+        return _Projection(i, t, np.array([x, y]), math.hypot(px - x, py - y))
+    return _Projection(i, c, np.array([fx, fy]), dist)
 
 
 def _lookahead(
     path: FloatArray, position: FloatArray, distance_m: float
 ) -> tuple[FloatArray, _Projection]:
     projection = _project(path, position)
-    if len(path) == 1:
+    points = path.tolist()
+    if len(points) == 1:
         return path[0].copy(), projection
-    start = path[projection.segment : -1]
-    d = path[projection.segment + 1 :] - start
-    length_sq = np.einsum("ij,ij->i", d, d)
-    length = np.sqrt(length_sq)
-    rel = position - start
-    ok = length_sq > 0
-    safe_sq = np.where(ok, length_sq, 1.0)
-    # Circle-line intersection about the foot of the perpendicular: s = s_f +- w, with the
-    # perpendicular offset from the cross product (no cancellation in |f|^2 - (f.d)^2/|d|^2).
-    s_foot = np.einsum("ij,ij->i", rel, d) / safe_sq
-    offset = (d[:, 0] * rel[:, 1] - d[:, 1] * rel[:, 0]) / np.where(ok, length, 1.0)
-    chord_sq = distance_m * distance_m - offset * offset
-    ok &= chord_sq >= 0
-    half = np.sqrt(np.where(ok, chord_sq, 0.0)) / np.where(ok, length, 1.0)
-    low = np.zeros(len(d))
-    low[0] = projection.t
-    high = np.ones(len(d))
-    if length_sq[-1] > 0:
-        high[-1] = math.inf  # extend the last segment beyond the goal
-    roots = np.stack([s_foot - half, s_foot + half], axis=1)
-    valid = ok[:, None] & (roots >= low[:, None] - _EPS) & (roots <= high[:, None] + _EPS)
-    hits = np.flatnonzero(valid.any(axis=1))
-    if len(hits) == 0:
-        # No point of the (extended) path ahead lies at distance_m: either the path ends
-        # inside the circle without an extension, or the whole path is farther away.
-        if projection.distance_m < distance_m:
-            return path[-1].copy(), projection
-        return projection.point.copy(), projection
-    j = int(hits[0])
-    s = roots[j, 0] if valid[j, 0] else roots[j, 1]
-    s = min(max(s, low[j]), high[j])
-    return start[j] + s * d[j], projection
+    px, py = float(position[0]), float(position[1])
+    last = len(points) - 2
+    for j in range(projection.segment, last + 1):
+        (ax, ay), (bx, by) = points[j], points[j + 1]
+        dx, dy = bx - ax, by - ay
+        length_sq = dx * dx + dy * dy
+        if length_sq <= 0:
+            continue
+        length = math.sqrt(length_sq)
+        rx, ry = px - ax, py - ay
+        # Circle-line intersection about the foot of the perpendicular: s = s_f +- w, with
+        # the perpendicular offset from the cross product (no cancellation in
+        # |f|^2 - (f.d)^2/|d|^2).
+        s_foot = (rx * dx + ry * dy) / length_sq
+        offset = (dx * ry - dy * rx) / length
+        chord_sq = distance_m * distance_m - offset * offset
+        if chord_sq < 0:
+            continue
+        half = math.sqrt(chord_sq) / length
+        low = projection.t if j == projection.segment else 0.0
+        high = math.inf if j == last else 1.0  # extend the last segment beyond the goal
+        for root in (s_foot - half, s_foot + half):
+            if low - _EPS <= root <= high + _EPS:
+                s = min(max(root, low), high)
+                return np.array([ax + s * dx, ay + s * dy]), projection
+    # No point of the (extended) path ahead lies at distance_m: either the path ends inside
+    # the circle without an extension, or the whole path is farther away.
+    if projection.distance_m < distance_m:
+        return path[-1].copy(), projection
+    return projection.point.copy(), projection
 
 
 def lookahead_point(path: Any, position: Any, distance_m: float) -> FloatArray:

@@ -150,6 +150,9 @@ def cspace_polygons(
         grown = _box_edges(ego.heading, np.array([ego_length]), np.array([ego_width]))
         parts = [edges, np.broadcast_to(grown, (n, 4, 2))]
     centers = np.asarray(others.center, dtype=float)
+    if footprint == "aligned" and horizon_s == 0:
+        # A rectangle: its corners directly, always a valid polygon.
+        return list(shapely.polygons(box_corners(centers, others.heading, length, width)))
     if horizon_s > 0:
         shift = (others.velocity - ego.velocity) * horizon_s
         parts.append(np.stack([shift, -shift], axis=1))

@@ -174,7 +174,13 @@ def lane_centerline(
     route: Sequence[str] = (),
     step_m: float = 5.0,
 ) -> FloatArray:
-    """``(K, 2)`` points along the centre of the ego's lane (and its successors) ahead."""
+    """``(K, 2)`` points along the centre of the ego's lane (and its successors) ahead.
+
+    Curved (sine, circular) lanes are sampled every ``step_m``; a straight lane needs only
+    the point where its stretch begins.
+    """
+    from highway_env.road.lane import StraightLane
+
     lane = network.get_lane(lane_index)
     s, _ = lane.local_coordinates(position)
     s = max(float(s), 0.0)
@@ -183,8 +189,12 @@ def lane_centerline(
     left = float(distance_m)
     while left > 0:
         end = min(float(lane.length), s + left)
-        for x in np.arange(s, end, step_m):
-            points.append(lane.position(float(x), 0.0))
+        if type(lane) is StraightLane:
+            if end > s:
+                points.append(lane.position(s, 0.0))
+        else:
+            for x in np.arange(s, end, step_m):
+                points.append(lane.position(float(x), 0.0))
         left -= end - s
         if left <= 0:
             points.append(lane.position(end, 0.0))
