@@ -45,6 +45,7 @@ from shapely.geometry import LineString, MultiPolygon, Polygon, box
 from esovg_drive.control import (
     PurePursuitParams,
     SpeedParams,
+    curve_speed_limit,
     idm_acceleration,
     no_reverse,
     pure_pursuit,
@@ -57,6 +58,8 @@ from esovg_drive.presets import AgentPreset, ControllerSettings, PlannerSettings
 WINDOW_MARGIN_M = 30.0
 #: Grid step of the planning region's window (see ``PlanningAgent._planning_region``), m.
 REGION_CELL_M = 25.0
+#: Shortest pure-pursuit look-ahead distance used to keep the chord on the road, m.
+MIN_LOOKAHEAD_M = 4.0
 
 
 @dataclass(frozen=True)
@@ -196,6 +199,27 @@ class PlanningAgent:
         return planning, present, nearby
 
     @staticmethod
+    def _into_region(centre: np.ndarray, region: Any) -> np.ndarray:
+        """Where to plan from when the ego's centre lies outside the planning region.
+
+        The region is the road shrunk by half the ego's width and ``road_margin_m``, and
+        shortest paths hug its inner edge on curves, so tracking errors leave it at times:
+        plan from the nearest point 5 cm inside it (the path then begins by going back).
+        Returns ``centre`` itself when it is inside (or there is no region).
+        """
+        if region is None or shapely.intersects_xy(region, centre[0], centre[1]):
+            return centre
+        point = shapely.points(centre)
+        nearest = shapely.get_coordinates(shapely.shortest_line(region, point))[0]
+        inward = nearest - centre
+        norm = float(np.hypot(*inward))
+        if norm > 0:
+            moved = nearest + inward / norm * 0.05
+            if shapely.intersects_xy(region, moved[0], moved[1]):
+                return moved
+        return centre
+
+    @staticmethod
     def _escape(
         centre: np.ndarray, polygons: list[Polygon], region: Any
     ) -> tuple[np.ndarray, list[Polygon], int]:
@@ -257,11 +281,14 @@ class PlanningAgent:
                     free = float(shapely.line_locate_point(line, shapely.points(met)).min()) - 1.0
                     if free < h_min:
                         continue
-                    if free < target.distance_m:
+                    if free < line.length:
+                        # The point of the centre line itself (distances along the route and
+                        # along the sampled line differ on curves and across lane joins).
                         pulled = u.targets(free, (k,))
                         if not pulled:
                             continue
-                        target = pulled[0]
+                        point = np.asarray(shapely.get_coordinates(line.interpolate(free))[0])
+                        target = dataclasses.replace(pulled[0], point=point, distance_m=free)
             x, y = float(target.point[0]), float(target.point[1])
             if region is not None and not shapely.intersects_xy(region, x, y):
                 continue
@@ -282,7 +309,8 @@ class PlanningAgent:
         region = self._planning_region(
             scene.drivable, 0.5 * float(ego.width[0]) + self.planner.road_margin_m, centre
         )
-        start, polygons, dropped = self._escape(centre, polygons, region)
+        inside = self._into_region(centre, region)
+        start, polygons, dropped = self._escape(inside, polygons, region)
         t1 = time.perf_counter()
 
         best: tuple[float, PlanResult, Any] | None = None
@@ -320,10 +348,11 @@ class PlanningAgent:
             _, result, target = best
             path = np.asarray(result.path)
             if start is not centre:
-                path = np.vstack([centre, path])  # first leave the polygons that cover the ego
-            command = self._steer(centre, heading, speed, path, polygons)
+                # First back into the region, or out of the polygons that cover the ego.
+                path = np.vstack([centre, path])
+            command = self._steer(centre, heading, speed, path, polygons, region)
             gap, closing = self._leader(path, present, nearby, float(ego.heading[0]), speed)
-            accel = idm_acceleration(speed, gap, closing, self.speed)
+            accel = idm_acceleration(speed, gap, closing, self._speed_params(u, speed))
             status = "found"
         else:
             result = last_result
@@ -375,11 +404,29 @@ class PlanningAgent:
         speed: float,
         path: np.ndarray,
         polygons: list[Polygon],
+        region: Any = None,
     ) -> Any:
-        """Pure pursuit on ``path``; where the chord to the look-ahead point would cut
-        through a C-space polygon (around a corner of the path), aim at the next path
-        vertex instead, whose chord is a path segment and so free."""
+        """Pure pursuit on ``path``, never cutting corners.
+
+        Where the chord to the look-ahead point would leave the planning region (on the
+        inside of a curve, which shortest paths hug), the look-ahead distance shrinks by
+        steps of 30 % down to ``MIN_LOOKAHEAD_M`` until the chord stays inside. Where it
+        would cut through a C-space polygon (around a corner of the path), the target is
+        the next path vertex instead, whose chord is a path segment and so free.
+        """
         command = pure_pursuit(centre, heading, speed, path, self.pursuit)
+        if len(path) < 2:
+            return command
+        if region is not None and shapely.intersects_xy(region, centre[0], centre[1]):
+            reach = command.lookahead_m
+            while reach > MIN_LOOKAHEAD_M and not region.covers(
+                LineString([centre, command.lookahead_point])
+            ):
+                reach = max(0.7 * reach, MIN_LOOKAHEAD_M)
+                params = dataclasses.replace(
+                    self.pursuit, lookahead_gain_s=0.0, lookahead_min_m=reach
+                )
+                command = pure_pursuit(centre, heading, speed, path, params)
         if len(path) < 3 or not polygons:
             return command
         chord = LineString([centre, command.lookahead_point])
@@ -394,6 +441,18 @@ class PlanningAgent:
         reach = max(float(np.hypot(*(path[k] - rear))), 1.0)
         params = dataclasses.replace(self.pursuit, lookahead_gain_s=0.0, lookahead_min_m=reach)
         return pure_pursuit(centre, heading, speed, path[k - 1 :], params)
+
+    def _speed_params(self, u: Any, speed: float) -> SpeedParams:
+        """IDM settings with the desired speed held to what the lane's curves ahead allow
+        (within braking distance at the comfortable deceleration, plus 20 m)."""
+        decel = self.controller.comfortable_decel_mps2
+        reach = max(speed, 0.0) ** 2 / (2.0 * decel) + 20.0
+        limit = curve_speed_limit(
+            u.lane_path(reach), self.controller.max_lateral_accel_mps2, decel
+        )
+        if limit >= self.speed.target_speed_mps:
+            return self.speed
+        return dataclasses.replace(self.speed, target_speed_mps=max(limit, 1.0))
 
     def _cost(self, length_m: float, target: Any) -> float:
         """Path cost of the target rule: length, plus ``lane_change_cost_m`` per lane

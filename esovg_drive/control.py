@@ -474,6 +474,49 @@ def no_reverse(accel_mps2: float, speed_mps: float, dt_s: float) -> float:
     return accel
 
 
+def curve_speed_limit(
+    points: Any, max_lateral_accel_mps2: float, decel_mps2: float
+) -> float:
+    """Highest speed now from which every curve of ``points`` ahead is taken in time.
+
+    ``points`` is a ``(K, 2)`` polyline starting at the vehicle (world frame, metres),
+    such as a lane's centre line sampled every few metres. Each interior vertex ``b``
+    gets the Menger curvature ``k = 2 |(b - a) x (c - b)| / (|b - a| |c - b| |c - a|)`` of
+    it and its neighbours, allowing ``sqrt(a_lat / k)`` there; braking at ``decel_mps2``
+    over the arc length ``s`` to it raises that to ``sqrt(a_lat / k + 2 decel s)`` now.
+    Returns ``inf`` for a straight (or too short) polyline.
+
+    Examples
+    --------
+    >>> import numpy as np
+    >>> arc = [[20 * np.sin(t), 20 - 20 * np.cos(t)] for t in np.linspace(0, 1, 5)]
+    >>> round(curve_speed_limit(arc, 5.0, 3.0), 3)  # radius 20 m: sqrt(5 * 20)
+    10.0
+    """
+    path = _as_path(points)
+    a_lat = _number(max_lateral_accel_mps2, "max_lateral_accel_mps2")
+    decel = _number(decel_mps2, "decel_mps2")
+    if a_lat <= 0:
+        raise ValueError(f"max_lateral_accel_mps2: must be > 0, got {a_lat}")
+    if decel < 0:
+        raise ValueError(f"decel_mps2: must be >= 0, got {decel}")
+    if len(path) < 3:
+        return math.inf
+    step = np.diff(path, axis=0)
+    length = np.hypot(step[:, 0], step[:, 1])
+    chord = np.hypot(*(path[2:] - path[:-2]).T)
+    cross = np.abs(step[:-1, 0] * step[1:, 1] - step[:-1, 1] * step[1:, 0])
+    denominator = length[:-1] * length[1:] * chord
+    ok = denominator > 0
+    curvature = np.zeros(len(cross))
+    curvature[ok] = 2.0 * cross[ok] / denominator[ok]
+    arc = np.cumsum(length)[:-1]  # arc length to each interior vertex
+    bent = curvature > 0
+    if not bent.any():
+        return math.inf
+    return float(np.sqrt(a_lat / curvature[bent] + 2.0 * decel * arc[bent]).min())
+
+
 # --- vehicle model --------------------------------------------------------------------------
 
 

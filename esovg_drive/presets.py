@@ -236,9 +236,13 @@ class ControllerSettings:
     """Desired time gap to the vehicle ahead, >= 0."""
     min_gap_m: float = 5.0
     """Desired gap to the vehicle ahead at standstill, >= 0."""
+    max_lateral_accel_mps2: float = 4.0
+    """Lateral acceleration allowed in curves of the lane ahead, > 0 (the speed there is
+    held to ``sqrt(a_lat * radius)``; see :func:`esovg_drive.control.curve_speed_limit`)."""
 
     def __post_init__(self) -> None:
         _non_negative(self, "lookahead_gain_s")
+        _positive(self, "max_lateral_accel_mps2")
         _positive(self, "lookahead_min_m")
         _positive(self, "target_speed_mps")
         _positive(self, "max_accel_mps2")

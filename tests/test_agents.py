@@ -295,3 +295,14 @@ def test_a_wall_of_stopped_cars_makes_the_agent_brake_without_a_path() -> None:
         assert not agent.last.path_found
         assert action[0] < 0.0 or ego.speed < 1e-6
     env.close()
+
+
+def test_a_centre_off_the_planning_region_plans_from_just_inside_it() -> None:
+    region = shapely.box(0.0, 0.0, 100.0, 4.0)
+    outside = np.array([10.0, -0.3])
+    start = PlanningAgent._into_region(outside, region)
+    assert shapely.intersects_xy(region, *start)
+    assert start == pytest.approx([10.0, 0.05])
+    inside = np.array([10.0, 1.0])
+    assert PlanningAgent._into_region(inside, region) is inside
+    assert PlanningAgent._into_region(outside, None) is outside

@@ -712,3 +712,43 @@ def test_params_accept_edges_and_are_frozen() -> None:
         params.min_gap_m = 1.0  # type: ignore[misc]
     with pytest.raises(dataclasses.FrozenInstanceError):
         PurePursuitParams().wheelbase_m = 1.0  # type: ignore[misc]
+
+
+# --- curve speed limit ------------------------------------------------------------------------
+
+
+@pytest.mark.parametrize("radius", [10.0, 20.0, 55.0])
+def test_curve_speed_limit_on_a_circle_is_sqrt_of_lateral_accel_times_radius(
+    radius: float,
+) -> None:
+    angles = np.linspace(0.0, 1.2, 25)
+    arc = np.column_stack([radius * np.sin(angles), radius - radius * np.cos(angles)])
+    # Without braking room the first interior vertex decides; with it, a curve further
+    # away allows more speed now.
+    assert control.curve_speed_limit(arc, 4.0, 0.0) == pytest.approx(math.sqrt(4.0 * radius))
+    first = radius * (angles[1] - angles[0])
+    expected = math.sqrt(4.0 * radius + 2.0 * 3.0 * 2.0 * math.sin(first / 2 / radius) * radius)
+    assert control.curve_speed_limit(arc, 4.0, 3.0) == pytest.approx(expected, rel=1e-6)
+
+
+def test_curve_speed_limit_sees_a_curve_ahead_of_a_straight() -> None:
+    straight = np.column_stack([np.linspace(-100.0, 0.0, 21), np.zeros(21)])
+    angles = np.linspace(0.0, 1.0, 11)[1:]
+    bend = np.column_stack([20 * np.sin(angles), 20 - 20 * np.cos(angles)])
+    path = np.vstack([straight, bend])
+    limit = control.curve_speed_limit(path, 4.0, 3.0)
+    # The bend (radius 20 m) starts 100 m ahead; its first vertices lie 100-104 m away.
+    assert math.sqrt(80.0 + 2 * 3.0 * 100.0) < limit < math.sqrt(80.0 + 2 * 3.0 * 105.0)
+    assert control.curve_speed_limit(straight, 4.0, 3.0) == math.inf
+    assert control.curve_speed_limit(straight[:2], 4.0, 3.0) == math.inf
+
+
+@pytest.mark.parametrize(
+    ("args", "name"),
+    [(([[0, 0], [1, 0], [2, 1]], 0.0, 1.0), "max_lateral_accel_mps2"),
+     (([[0, 0], [1, 0], [2, 1]], 1.0, -1.0), "decel_mps2"),
+     (([[0, 0], [1, math.nan], [2, 1]], 1.0, 1.0), "path")],
+)  # fmt: skip
+def test_curve_speed_limit_names_a_bad_argument(args: tuple, name: str) -> None:
+    with pytest.raises(ValueError, match=name):
+        control.curve_speed_limit(*args)
