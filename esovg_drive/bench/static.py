@@ -323,14 +323,13 @@ def target_ratios(rows: Sequence[dict[str, Any]], settings: StaticSettings) -> l
 
 
 def _plots(rows: Sequence[dict[str, Any]], settings: StaticSettings, out: Path) -> tuple[Path, ...]:
-    import matplotlib
-
-    matplotlib.use("Agg")
-    import matplotlib.pyplot as plt
+    # Figures without pyplot: headless, and the caller's backend (a notebook's) is left alone.
+    from matplotlib.figure import Figure
 
     t = _median_by(rows, "time_s")
     sizes = sorted({int(r["n_obstacles"]) for r in rows})
-    fig4, ax = plt.subplots(figsize=(6, 4))
+    fig4 = Figure(figsize=(6, 4))
+    ax = fig4.subplots()
     for r in settings.rhos_deg:
         ax.plot(
             sizes,
@@ -346,9 +345,9 @@ def _plots(rows: Sequence[dict[str, Any]], settings: StaticSettings, out: Path) 
     fig4.tight_layout()
     p4 = out / "fig4_esovg_rho.png"
     fig4.savefig(p4, dpi=120)
-    plt.close(fig4)
 
-    fig5, ax = plt.subplots(figsize=(6, 4))
+    fig5 = Figure(figsize=(6, 4))
+    ax = fig5.subplots()
     r0 = str(settings.rhos_deg[0])
     series = [
         ("vg", "", "our full VG"),
@@ -369,7 +368,6 @@ def _plots(rows: Sequence[dict[str, Any]], settings: StaticSettings, out: Path) 
     fig5.tight_layout()
     p5 = out / "fig5_vg_vs_esovg.png"
     fig5.savefig(p5, dpi=120)
-    plt.close(fig5)
     return p4, p5
 
 
