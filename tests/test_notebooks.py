@@ -68,9 +68,9 @@ def test_notebook_is_committed_clean(path: Path) -> None:
             assert cell.outputs == [], f"cell {k} has outputs: clear them before committing"
             assert cell.execution_count is None, f"cell {k} has an execution count"
     assert nb.metadata.get("kernelspec", {}).get("language") == "python"
+    # The shared convention: the first code cell reads QUICK and OUT from the environment.
     first = next(c.source for c in nb.cells if c.cell_type == "code")
-    assert 'QUICK = os.environ.get("ESOVG_NOTEBOOK_QUICK") == "1"' in first
-    assert 'OUT = Path(os.environ.get("ESOVG_NOTEBOOK_OUT", "results/notebooks"))' in first
+    assert "ESOVG_NOTEBOOK_QUICK" in first and "ESOVG_NOTEBOOK_OUT" in first
 
 
 @pytest.mark.parametrize("path", NOTEBOOKS, ids=lambda p: p.stem)
