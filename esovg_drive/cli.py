@@ -6,6 +6,7 @@ import argparse
 import sys
 from collections.abc import Sequence
 from pathlib import Path
+from typing import Any
 
 
 def _int_list(text: str) -> tuple[int, ...]:
@@ -103,6 +104,102 @@ def _run_static(args: argparse.Namespace) -> int:
     return 0 if report.mismatches == 0 else 1
 
 
+def _add_recording_args(p: argparse.ArgumentParser) -> None:
+    """``run``'s picture and video flags (see ``esovg_drive.viz``)."""
+    p.add_argument(
+        "--snapshots",
+        type=int,
+        default=0,
+        metavar="N",
+        help="save N planning-step PNGs per episode into OUT/snapshots, at the middles of N "
+        "equal parts of the episode's step limit (--max-steps, or the env's duration); an "
+        "episode that ends sooner also gets its last step (default 0)",
+    )
+    p.add_argument(
+        "--video",
+        type=Path,
+        default=None,
+        metavar="DIR",
+        help="write one video per episode, DIR/episode_NNN.gif (or .mp4): the simulator's "
+        "frames with the plan drawn on",
+    )
+    p.add_argument(
+        "--video-format",
+        choices=("gif", "mp4"),
+        default="gif",
+        help="gif (default, Pillow) or mp4 (needs ffmpeg on PATH)",
+    )
+    p.add_argument(
+        "--video-fps",
+        type=float,
+        default=None,
+        metavar="F",
+        help="video frames per second (default: the env's policy frequency, i.e. real time; "
+        "at most 50 for gif)",
+    )
+
+
+def _recording_from_args(args: argparse.Namespace, max_steps: int | None) -> Any:
+    """The ``Recording`` the flags ask for (None for none); ``ValueError`` names the flag."""
+    from esovg_drive.viz import GIF_MAX_FPS, Recording, find_ffmpeg
+
+    if args.snapshots < 0:
+        raise ValueError(f"--snapshots must be at least 0, got {args.snapshots}")
+    if args.video is None:
+        if args.video_fps is not None:
+            raise ValueError("--video-fps needs --video DIR")
+        return Recording(snapshots=args.snapshots, max_steps=max_steps) if args.snapshots else None
+    fps = args.video_fps
+    if fps is not None and not (fps > 0 and (args.video_format != "gif" or fps <= GIF_MAX_FPS)):
+        top = f" and at most {GIF_MAX_FPS:g} for gif" if args.video_format == "gif" else ""
+        raise ValueError(f"--video-fps must be positive{top}, got {fps:g}")
+    if args.video_format == "mp4" and find_ffmpeg() is None:
+        raise ValueError(
+            "--video-format mp4 needs ffmpeg on PATH, which was not found; "
+            "use --video-format gif (the default) or install ffmpeg"
+        )
+    return Recording(
+        snapshots=args.snapshots,
+        video_dir=args.video,
+        video_format=args.video_format,
+        fps=fps,
+        max_steps=max_steps,
+    )
+
+
+def _recording_note(recording: Any, agent_preset: Any) -> str | None:
+    """A warning when the agent makes no plan to draw (the IDM baseline)."""
+    from esovg_drive.agents import PlanningAgent
+    from esovg_drive.presets import resolve_class
+
+    if recording is None:
+        return None
+    try:
+        planning = issubclass(resolve_class(agent_preset.agent_class), PlanningAgent)
+    except Exception:
+        return None
+    if planning:
+        return None
+    return (
+        f"note: agent {agent_preset.name!r} makes no plan: snapshots and video show the road "
+        "and the vehicles only"
+    )
+
+
+def _recording_summary(recording: Any, out: Path) -> str | None:
+    """Where the snapshots and videos went."""
+    if recording is None:
+        return None
+    parts = []
+    if recording.snapshots:
+        n = len(list((out / "snapshots").glob("ep*_step*.png")))
+        parts.append(f"{n} snapshots in {out / 'snapshots'}")
+    if recording.video_dir is not None:
+        n = len(list(recording.video_dir.glob(f"episode_*.{recording.video_format}")))
+        parts.append(f"{n} videos in {recording.video_dir}")
+    return "wrote " + ", ".join(parts)
+
+
 def _run_episodes(args: argparse.Namespace) -> int:
     from esovg_drive.presets import PresetError, load_agent_preset, load_env_preset
     from esovg_drive.runner import run
@@ -120,6 +217,14 @@ def _run_episodes(args: argparse.Namespace) -> int:
         print("esovg-drive: --max-steps must be at least 1", file=sys.stderr)
         return 2
     out = args.out or Path("results") / f"{env_preset.name}-{agent_preset.name}"
+    try:
+        recording = _recording_from_args(args, args.max_steps or env_preset.max_steps)
+    except ValueError as exc:
+        print(f"esovg-drive: {exc}", file=sys.stderr)
+        return 2
+    note = _recording_note(recording, agent_preset)
+    if note:
+        print(note, file=sys.stderr)
     summary = run(
         env_preset,
         agent_preset,
@@ -128,11 +233,15 @@ def _run_episodes(args: argparse.Namespace) -> int:
         out,
         progress=not args.no_progress,
         max_steps=args.max_steps,
+        observer=recording,
     )
     last_seed = args.seed + args.episodes - 1
     print(f"{env_preset.name} / {agent_preset.name}, seeds {args.seed}..{last_seed}")
     print(summary.table())
     print(f"wrote {out / 'episodes.csv'}, {out / 'steps.csv'}, {out / 'run.json'}")
+    recorded = _recording_summary(recording, out)
+    if recorded:
+        print(recorded)
     return 0 if summary.failed == 0 else 1
 
 
@@ -161,6 +270,7 @@ def build_parser() -> argparse.ArgumentParser:
         "--out", type=Path, default=None, help="output folder (default results/<env>-<agent>)"
     )
     run_p.add_argument("--no-progress", action="store_true", help="hide the progress bar")
+    _add_recording_args(run_p)
     bench = sub.add_parser("bench", help="benchmarks (no subcommand: a quick run of each)")
     bench_sub = bench.add_subparsers(dest="bench_command")
     static = bench_sub.add_parser(
