@@ -193,10 +193,10 @@ def _recording_summary(recording: Any, out: Path) -> str | None:
     parts = []
     if recording.snapshots:
         n = len(list((out / "snapshots").glob("ep*_step*.png")))
-        parts.append(f"{n} snapshots in {out / 'snapshots'}")
+        parts.append(f"{n} snapshot{'s' * (n != 1)} in {out / 'snapshots'}")
     if recording.video_dir is not None:
         n = len(list(recording.video_dir.glob(f"episode_*.{recording.video_format}")))
-        parts.append(f"{n} videos in {recording.video_dir}")
+        parts.append(f"{n} video{'s' * (n != 1)} in {recording.video_dir}")
     return "wrote " + ", ".join(parts)
 
 

@@ -116,7 +116,8 @@ def planning_window(
     report: Any, scene: Any = None, margin_m: float = 12.0, min_size_m: float = 40.0
 ) -> tuple[float, float, float, float]:
     """``(xmin, xmax, ymin, ymax)`` in m: the ego, the path and its target with ``margin_m``
-    around them, at least ``min_size_m`` wide and high, cropped to the road (plus 3 m)."""
+    around them, at least ``min_size_m`` wide and high, cropped to the road (plus 3 m), then
+    grown to show the equilateral space, but by no more than 10 m beyond the road."""
     points = _report_points(report, scene)
     if len(points) == 0:
         return (-min_size_m / 2, min_size_m / 2, -min_size_m / 2, min_size_m / 2)
@@ -129,9 +130,13 @@ def planning_window(
 
         road = scene.drivable.intersection(box(lo[0], lo[1], hi[0], hi[1]))
         if not road.is_empty:
-            rx0, ry0, rx1, ry1 = road.bounds
-            lo = np.maximum(lo, [rx0 - 3.0, ry0 - 3.0])
-            hi = np.minimum(hi, [rx1 + 3.0, ry1 + 3.0])
+            road_lo, road_hi = np.array(road.bounds[:2]), np.array(road.bounds[2:])
+            lo = np.maximum(lo, road_lo - 3.0)
+            hi = np.minimum(hi, road_hi + 3.0)
+            space = _space_corners(report)
+            if space is not None:
+                lo = np.minimum(lo, np.maximum(space.min(axis=0) - 2.0, road_lo - 10.0))
+                hi = np.maximum(hi, np.minimum(space.max(axis=0) + 2.0, road_hi + 10.0))
     return float(lo[0]), float(hi[0]), float(lo[1]), float(hi[1])
 
 
@@ -252,6 +257,9 @@ def draw_planning_step(
     considered = set(np.asarray(report.considered_indices, int).tolist())
     labelled = {"c": False, "i": False}
     for k, polygon in enumerate(report.polygons):
+        px0, py0, px1, py1 = polygon.bounds
+        if px1 < xmin or px0 > xmax or py1 < ymin or py0 > ymax:
+            continue  # out of view (and out of the legend)
         if k in considered:
             label = None if labelled["c"] else "C-space polygon considered by ESOVG"
             labelled["c"] = True
@@ -313,14 +321,18 @@ def draw_planning_step(
             zorder=6,
             label=f"equilateral space Sp-C1-Tp-C2 ({RHO} = {float(report.rho_deg):g}°)",
         )
-        for name, point, ha in (("Sp", space[0], "right"), ("Tp", space[2], "left")):
+        middle = space.mean(axis=0)
+        for name, point in zip(("Sp", "C1", "Tp", "C2"), space, strict=True):
+            away = point - middle
+            away = away / max(float(np.hypot(*away)), 1e-9)
+            dx, dy = 9.0 * away[0], -9.0 * away[1]  # display points; the y axis points down
             ax.annotate(
                 name,
                 point,
-                xytext=(-6 if ha == "right" else 6, -6),
+                xytext=(dx, dy),
                 textcoords="offset points",
-                ha=ha,
-                va="bottom",
+                ha="left" if dx > 3 else "right" if dx < -3 else "center",
+                va="bottom" if dy > 3 else "top" if dy < -3 else "center",
                 fontsize=9,
                 fontweight="bold",
                 zorder=9,
