@@ -108,7 +108,11 @@ def _report_points(report: Any, scene: Any) -> np.ndarray:
         if p is not None:
             points.append(np.asarray(p, float).reshape(1, 2))
     if scene is not None:
-        points.append(np.asarray(scene.ego.center, float).reshape(-1, 2))
+        centre = np.asarray(scene.ego.center, float).reshape(-1, 2)
+        points.append(centre)
+        if len(points[0]) == 0 and len(centre):  # no plan: look 60 m ahead of the ego
+            heading = float(np.asarray(scene.ego.heading, float).reshape(-1)[0])
+            points.append(centre[:1] + 60.0 * np.array([[math.cos(heading), math.sin(heading)]]))
     return np.vstack(points)
 
 
@@ -401,15 +405,15 @@ def save_snapshot(
     dpi: int = 110,
 ) -> Path:
     """Save the planning step of ``agent.last`` in ``env`` (call it between ``agent.act``
-    and ``env.step``) as a PNG at ``path``, headless; returns the path.
+    and ``env.step``) as a PNG at ``path``; returns the path.
+
+    Headless: it draws on a bare matplotlib ``Figure`` (rendered by Agg), so it needs no
+    display and leaves pyplot and its backend alone.
 
     ``scene`` and ``report`` override ``env.unwrapped.planning_scene()`` and ``agent.last``
     (to draw a step after the env has moved on); ``lanes`` defaults to :func:`lane_lines`.
     """
-    import matplotlib
-
-    matplotlib.use("Agg", force=False)  # no-op when a backend is already in use
-    from matplotlib.figure import Figure
+    from matplotlib.figure import Figure  # a bare Figure: Agg renders it, pyplot is untouched
 
     report = report if report is not None else agent.last
     if report is None:
@@ -419,12 +423,17 @@ def save_snapshot(
     window = planning_window(report, scene)
     aspect = (window[3] - window[2]) / (window[1] - window[0])
     axes_h = min(max(width_in * 0.9 * aspect, 1.6), 9.0)
+    if width_in * 0.9 * aspect > axes_h:  # a tall window: narrow the figure to fit it
+        width_in = max(8.0, axes_h / aspect / 0.9)
     fig = Figure(figsize=(width_in, axes_h + 1.6), dpi=dpi, layout="constrained")
     ax = fig.add_subplot()
     draw_planning_step(ax, report, scene, step=step, lanes=lanes, window=window, legend=False)
     handles, labels = ax.get_legend_handles_labels()
     if handles:
-        fig.legend(handles, labels, loc="outside lower center", ncol=3, fontsize=9, frameon=False)
+        ncol = 3 if width_in >= 10 else 2
+        fig.legend(
+            handles, labels, loc="outside lower center", ncol=ncol, fontsize=9, frameon=False
+        )
     path = Path(path)
     path.parent.mkdir(parents=True, exist_ok=True)
     fig.savefig(path, format="png")
