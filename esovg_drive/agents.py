@@ -50,8 +50,8 @@ from esovg_drive.control import (
     no_reverse,
     pure_pursuit,
 )
-from esovg_drive.cspace import Boxes, cspace_polygons
-from esovg_drive.planner import PlanResult, prepare
+from esovg_drive.cspace import Boxes, boxes_overlap, cspace_polygons
+from esovg_drive.planner import PlanResult, PreparedObstacles, prepare
 from esovg_drive.presets import AgentPreset, ControllerSettings, PlannerSettings
 
 #: Distance beyond the planning horizon within which other vehicles are kept, m.
@@ -60,6 +60,19 @@ WINDOW_MARGIN_M = 30.0
 REGION_CELL_M = 25.0
 #: Shortest pure-pursuit look-ahead distance used to keep the chord on the road, m.
 MIN_LOOKAHEAD_M = 4.0
+#: Crossing traffic (see ``PlanningAgent._crossing``): heading difference, deg; prediction
+#: horizon, s, and its number of steps; the ego's least speed in the prediction, m/s.
+CROSSING_ANGLE_DEG = 20.0
+CROSSING_HORIZON_S = 3.0
+CROSSING_STEPS = 12
+CROSSING_MIN_SPEED_MPS = 5.0
+#: Regions with more vertices than this are first clipped to an ellipse around each plan's
+#: start and goal (see ``PlanningAgent._plan_to``): its string is ``CLIP_DETOUR`` times
+#: their distance plus ``CLIP_SLACK_M``; the ellipse has ``ELLIPSE_SIDES`` sides.
+CLIP_MIN_VERTICES = 60
+CLIP_DETOUR = 1.25
+CLIP_SLACK_M = 10.0
+ELLIPSE_SIDES = 24
 
 
 @dataclass(frozen=True)
@@ -93,6 +106,25 @@ class StepReport:
     target: np.ndarray | None = field(default=None, repr=False)
     start: np.ndarray | None = field(default=None, repr=False)
     """Where the plan started (the ego's centre, or just outside a polygon covering it)."""
+
+
+def _ellipse_polygon(focus_a: np.ndarray, focus_b: np.ndarray, string_m: float) -> Polygon:
+    """A polygon that contains the ellipse ``{p : |p - a| + |p - b| <= string_m}``.
+
+    ``ELLIPSE_SIDES`` sides, circumscribed: the affine image of a regular polygon
+    circumscribed about the unit circle.
+    """
+    centre = 0.5 * (focus_a + focus_b)
+    half_focal = 0.5 * float(np.hypot(*(focus_b - focus_a)))
+    major = 0.5 * string_m
+    minor = math.sqrt(max(major * major - half_focal * half_focal, 0.0))
+    axis = focus_b - focus_a
+    angle = math.atan2(axis[1], axis[0]) if half_focal > 0 else 0.0
+    theta = np.arange(ELLIPSE_SIDES) * (2 * np.pi / ELLIPSE_SIDES)
+    scale = 1.0 / math.cos(math.pi / ELLIPSE_SIDES)
+    x, y = major * scale * np.cos(theta), minor * scale * np.sin(theta)
+    c, s = math.cos(angle), math.sin(angle)
+    return Polygon(np.column_stack([centre[0] + c * x - s * y, centre[1] + s * x + c * y]))
 
 
 def _action_scale(env: Any) -> tuple[tuple[float, float], tuple[float, float]]:
@@ -177,26 +209,90 @@ class PlanningAgent:
             self._windows[cell] = region
         return self._windows[cell]
 
-    def _cspace(self, scene: Any) -> tuple[list[Polygon], list[Polygon], Boxes]:
+    def _cspace(
+        self, scene: Any
+    ) -> tuple[list[Polygon], list[Polygon], Boxes, np.ndarray]:
         """Swept C-space polygons for planning (the present one where the swept one covers
-        the ego's centre), present ones for the leader, and the boxes they come from."""
+        the ego's centre), present ones for the leader, the boxes they come from and
+        their indices in ``scene.others``."""
         ego = scene.ego
         others = scene.others
         centre = ego.center[0]
         reach = self.planner.horizon_m + WINDOW_MARGIN_M
-        nearby = others.subset(np.flatnonzero(np.hypot(*(others.center - centre).T) <= reach))
+        index = np.flatnonzero(np.hypot(*(others.center - centre).T) <= reach)
+        nearby = others.subset(index)
         margin = self.planner.safety_margin_m
         footprint = self.planner.footprint
         present = cspace_polygons(nearby, ego, margin, 0.0, footprint)
         if not present:
-            return [], [], nearby
+            return [], [], nearby, index
         horizon = self.planner.prediction_horizon_s
         if horizon <= 0:
-            return list(present), present, nearby
+            return list(present), present, nearby, index
         swept = cspace_polygons(nearby, ego, margin, horizon, footprint)
         covers = shapely.contains_xy(np.asarray(swept, dtype=object), centre[0], centre[1])
         planning = [q if c else p for p, q, c in zip(swept, present, covers.tolist(), strict=True)]
-        return planning, present, nearby
+        return planning, present, nearby, index
+
+    def _crossing(
+        self,
+        u: Any,
+        path: np.ndarray,
+        ego: Boxes,
+        nearby: Boxes,
+        near_index: np.ndarray,
+        speed: float,
+    ) -> tuple[float, float]:
+        """Yield to crossing traffic: the distance along ``path`` (m) to where the ego would
+        first overlap a vehicle that crosses its way, and the closing speed (m/s) of that
+        point, treated as a standing leader; ``inf`` when there is none.
+
+        Vehicles whose heading differs from the ego's by more than
+        ``CROSSING_ANGLE_DEG`` (entering or circulating in a roundabout, merging) are
+        predicted along their lanes (:meth:`forecast`) for ``CROSSING_HORIZON_S``; the ego
+        along ``path`` at its speed, but at least ``CROSSING_MIN_SPEED_MPS`` (so a waiting
+        ego asks "may I go now?"). Both boxes grow by the safety margin. A conflict the
+        ego can no longer stop before (at its maximum braking) is not yielded to.
+        """
+        if len(nearby) == 0 or len(path) < 2 or not hasattr(u, "forecast"):
+            return math.inf, 0.0
+        heading = float(ego.heading[0])
+        turn = np.abs((nearby.heading - heading + np.pi) % (2 * np.pi) - np.pi)
+        moving = nearby.speed > 0.5
+        crossing = np.flatnonzero((turn > math.radians(CROSSING_ANGLE_DEG)) & moving)
+        if len(crossing) == 0:
+            return math.inf, 0.0
+        times = np.arange(1, CROSSING_STEPS + 1) * (CROSSING_HORIZON_S / CROSSING_STEPS)
+        poses = u.forecast(near_index[crossing], times)  # (M, T, 3)
+        v_plan = max(speed, CROSSING_MIN_SPEED_MPS)
+        arc = v_plan * times
+        segment = np.diff(path, axis=0)
+        length = np.hypot(segment[:, 0], segment[:, 1])
+        keep = length > 0
+        if not keep.any():
+            return math.inf, 0.0
+        segment, length = segment[keep], length[keep]
+        points = np.vstack([path[:1], path[1:][keep]])
+        cumulative = np.concatenate([[0.0], np.cumsum(length)])
+        k = np.clip(np.searchsorted(cumulative, arc, side="right") - 1, 0, len(length) - 1)
+        along = (arc - cumulative[k]) / length[k]  # > 1 past the end: straight on
+        ego_xy = points[k] + along[:, None] * segment[k]
+        ego_heading = np.arctan2(segment[k, 1], segment[k, 0])
+        margin = 2.0 * self.planner.safety_margin_m
+        ego_size = np.array([float(ego.length[0]) + margin, float(ego.width[0]) + margin])
+        other_size = np.stack([nearby.length[crossing], nearby.width[crossing]], axis=-1)
+        overlap = boxes_overlap(
+            ego_xy[None], ego_heading[None], ego_size,
+            poses[..., :2], poses[..., 2], other_size[:, None, :] + margin,
+        )  # fmt: skip
+        hit = np.flatnonzero(overlap.any(axis=0))
+        if len(hit) == 0:
+            return math.inf, 0.0
+        gap = float(arc[hit[0]]) - 0.5 * float(ego.length[0])
+        stopping = max(speed, 0.0) ** 2 / (2.0 * self.speed.max_decel_mps2)
+        if gap <= stopping:
+            return math.inf, 0.0  # too late to stop before it: go on
+        return gap, max(speed, 0.0)
 
     @staticmethod
     def _into_region(centre: np.ndarray, region: Any) -> np.ndarray:
@@ -305,7 +401,7 @@ class PlanningAgent:
         scene = u.planning_scene()
         ego = scene.ego
         centre = ego.center[0]
-        polygons, present, nearby = self._cspace(scene)
+        polygons, present, nearby, near_index = self._cspace(scene)
         region = self._planning_region(
             scene.drivable, 0.5 * float(ego.width[0]) + self.planner.road_margin_m, centre
         )
@@ -318,20 +414,13 @@ class PlanningAgent:
         n_plans = 0
         phases = np.zeros(5)  # prepare, filter, graph, search, validate (s)
         targets = self._free_target(env, start, polygons, region)
-        if targets:
-            prepared = prepare(polygons, region, check=False)  # valid by construction
-            phases[0] = prepared.prepare_s
+        full: list[PreparedObstacles] = []
         for target in targets:
             bound = self._cost(float(np.hypot(*(target.point - start))), target)
             if best is not None and best[0] <= bound:
                 continue  # no path to this target can beat the best one found
-            result = prepared.plan(
-                start,
-                target.point,
-                method=self.planner.method,
-                rho=self.planner.rho_deg,
-                rho_step=self.planner.rho_step_deg,
-            )
+            result, prepare_s = self._plan_to(start, target.point, polygons, region, full)
+            phases[0] += prepare_s
             n_plans += 1
             last_result = result
             tm = result.timings
@@ -352,6 +441,9 @@ class PlanningAgent:
                 path = np.vstack([centre, path])
             command = self._steer(centre, heading, speed, path, polygons, region)
             gap, closing = self._leader(path, present, nearby, float(ego.heading[0]), speed)
+            gap_x, closing_x = self._crossing(u, path, ego, nearby, near_index, speed)
+            if gap_x < gap:
+                gap, closing = gap_x, closing_x
             accel = idm_acceleration(speed, gap, closing, self._speed_params(u, speed))
             status = "found"
         else:
@@ -441,6 +533,46 @@ class PlanningAgent:
         reach = max(float(np.hypot(*(path[k] - rear))), 1.0)
         params = dataclasses.replace(self.pursuit, lookahead_gain_s=0.0, lookahead_min_m=reach)
         return pure_pursuit(centre, heading, speed, path[k - 1 :], params)
+
+    def _plan_to(
+        self,
+        start: np.ndarray,
+        goal: np.ndarray,
+        polygons: list[Polygon],
+        region: Any,
+        full: list[PreparedObstacles],
+    ) -> tuple[PlanResult, float]:
+        """The exact shortest path from ``start`` to ``goal``, and the seconds spent
+        preparing obstacles for it.
+
+        A region with many vertices (a roundabout's circles) makes every plan slow, since
+        its vertices are graph nodes whatever the equilateral space. It is first clipped to
+        an ellipse with foci ``start`` and ``goal`` and string length
+        ``U = CLIP_DETOUR * |goal - start| + CLIP_SLACK_M``, every point of which is on some
+        path of length at most ``U``. A path found in the clipped region no longer than
+        ``U`` is the shortest in the whole region too: the shortest path there is no longer,
+        so it lies within the ellipse, so in the clipped region. Otherwise (or for a simple
+        region) the plan is made in the whole region, prepared once per step (``full``).
+        """
+        kwargs = {
+            "method": self.planner.method,
+            "rho": self.planner.rho_deg,
+            "rho_step": self.planner.rho_step_deg,
+        }
+        spent = 0.0
+        if region is not None and shapely.get_num_coordinates(region) > CLIP_MIN_VERTICES:
+            bound = CLIP_DETOUR * float(np.hypot(*(goal - start))) + CLIP_SLACK_M
+            clipped = region.intersection(_ellipse_polygon(start, goal, bound))
+            if clipped.geom_type in ("Polygon", "MultiPolygon") and not clipped.is_empty:
+                small = prepare(polygons, clipped, check=False)
+                spent += small.prepare_s
+                result = small.plan(start, goal, **kwargs)
+                if result.found and result.length <= bound:
+                    return result, spent
+        if not full:
+            full.append(prepare(polygons, region, check=False))  # valid by construction
+            spent += full[0].prepare_s
+        return full[0].plan(start, goal, **kwargs), spent
 
     def _speed_params(self, u: Any, speed: float) -> SpeedParams:
         """IDM settings with the desired speed held to what the lane's curves ahead allow

@@ -169,3 +169,46 @@ def cspace_polygons(
             shapely.multipoints(vertices[k].reshape(-1, 2), indices=rows)
         )
     return list(polygons)
+
+
+def boxes_overlap(
+    center_a: FloatArray,
+    heading_a: FloatArray,
+    size_a: FloatArray,
+    center_b: FloatArray,
+    heading_b: FloatArray,
+    size_b: FloatArray,
+) -> NDArray[np.bool_]:
+    """Whether oriented boxes A and B overlap (interiors), element-wise with broadcasting.
+
+    ``center_*`` are ``(..., 2)``, ``heading_*`` ``(...)`` in radians and ``size_*``
+    ``(..., 2)`` as ``(length, width)`` in metres. Separating-axis test on the four edge
+    normals; boxes that only touch do not overlap.
+
+    >>> a = (np.zeros(2), 0.0, np.array([4.0, 2.0]))
+    >>> bool(boxes_overlap(*a, np.array([2.9, 0.0]), np.pi / 2, np.array([4.0, 2.0])))
+    True
+    >>> bool(boxes_overlap(*a, np.array([3.0, 0.0]), np.pi / 2, np.array([4.0, 2.0])))
+    False
+    """
+    ha = np.asarray(heading_a, dtype=float)
+    hb = np.asarray(heading_b, dtype=float)
+    size_a = np.asarray(size_a, dtype=float)
+    size_b = np.asarray(size_b, dtype=float)
+    d = np.asarray(center_b, dtype=float) - np.asarray(center_a, dtype=float)
+    ua = np.stack([np.cos(ha), np.sin(ha)], axis=-1)
+    va = np.stack([-np.sin(ha), np.cos(ha)], axis=-1)
+    ub = np.stack([np.cos(hb), np.sin(hb)], axis=-1)
+    vb = np.stack([-np.sin(hb), np.cos(hb)], axis=-1)
+    la, wa = 0.5 * size_a[..., 0], 0.5 * size_a[..., 1]
+    lb, wb = 0.5 * size_b[..., 0], 0.5 * size_b[..., 1]
+
+    def dot(x: FloatArray, y: FloatArray) -> FloatArray:
+        return np.sum(x * y, axis=-1)
+
+    separated = np.zeros(np.broadcast(d[..., 0], ha, hb).shape, dtype=bool)
+    for axis in (ua, va, ub, vb):
+        reach_a = la * np.abs(dot(ua, axis)) + wa * np.abs(dot(va, axis))
+        reach_b = lb * np.abs(dot(ub, axis)) + wb * np.abs(dot(vb, axis))
+        separated |= np.abs(dot(d, axis)) >= reach_a + reach_b
+    return ~separated

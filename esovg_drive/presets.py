@@ -188,7 +188,7 @@ class PlannerSettings:
     """Other vehicles' footprints are swept over this many seconds ahead, >= 0."""
     lane_change_cost_m: float = 2.0
     """Extra length charged for ending in another lane than the current one, >= 0."""
-    road_margin_m: float = 0.5
+    road_margin_m: float = 0.8
     """The drivable area is shrunk by half the ego's width plus this, >= 0 (room for the
     corners of a car that is not parallel to the road's edge)."""
     footprint: str = "aligned"

@@ -306,3 +306,63 @@ def test_a_centre_off_the_planning_region_plans_from_just_inside_it() -> None:
     inside = np.array([10.0, 1.0])
     assert PlanningAgent._into_region(inside, region) is inside
     assert PlanningAgent._into_region(outside, None) is outside
+
+
+def test_ellipse_polygon_contains_its_ellipse() -> None:
+    from esovg_drive.agents import _ellipse_polygon
+
+    a, b, string = np.array([1.0, 2.0]), np.array([31.0, -8.0]), 45.0
+    polygon = _ellipse_polygon(a, b, string)
+    theta = np.linspace(0, 2 * np.pi, 400)
+    centre, half = 0.5 * (a + b), 0.5 * np.hypot(*(b - a))
+    major, minor = string / 2, np.sqrt((string / 2) ** 2 - half**2)
+    angle = np.arctan2(*(b - a)[::-1])
+    x, y = major * np.cos(theta), minor * np.sin(theta)
+    points = centre + np.column_stack(
+        [np.cos(angle) * x - np.sin(angle) * y, np.sin(angle) * x + np.cos(angle) * y]
+    )
+    assert np.allclose(np.hypot(*(points - a).T) + np.hypot(*(points - b).T), string)
+    assert shapely.covers(polygon, shapely.points(points)).all()
+    assert polygon.area < 1.05 * np.pi * major * minor
+
+
+def test_roundabout_plans_in_the_clipped_region_equal_plans_in_the_whole_region() -> None:
+    from esovg_drive.planner import prepare
+
+    env = gym.make("esovg_drive/Roundabout-v0")
+    agent = planning_agent("esovg")
+    env.reset(seed=2)
+    agent.reset(env)
+    compared = 0
+    for _ in range(45):
+        action = agent.act(env)
+        report = agent.last
+        if report.path_found and report.region is not None:
+            whole = prepare(list(report.polygons), report.region, check=False)
+            result = whole.plan(report.start, report.target, method="vg")
+            assert result.found
+            assert report.path_length_m == pytest.approx(result.length, abs=1e-9)
+            compared += 1
+        env.step(action)
+    assert compared > 10
+    env.close()
+
+
+def test_forecast_follows_curved_lanes() -> None:
+    env = gym.make("esovg_drive/Roundabout-v0")
+    env.reset(seed=0)
+    u = env.unwrapped
+    scene = u.planning_scene()
+    times = np.array([0.0, 0.5, 1.0])
+    poses = u.forecast(np.arange(len(scene.others)), times)
+    assert poses.shape == (len(scene.others), 3, 3)
+    np.testing.assert_allclose(poses[:, 0, :2], scene.others.center, atol=1e-6)
+    # Moving vehicles advance by about speed * t (along their lanes' arcs, so a chord
+    # can be a little shorter).
+    moved = np.hypot(*(poses[:, 2, :2] - poses[:, 0, :2]).T)
+    speed = scene.others.speed
+    fast = speed > 1.0
+    assert fast.any()
+    assert np.all(moved[fast] <= speed[fast] * 1.0 + 1e-6)
+    assert np.all(moved[fast] >= 0.8 * speed[fast])
+    env.close()

@@ -358,3 +358,44 @@ def test_bad_horizon_is_rejected_naming_horizon(horizon: float) -> None:
     ego = boxes([(0.0, 0.0, 0.0, 5.0, 2.0, 0.0)])
     with pytest.raises(ValueError, match=r"^horizon_s\b"):
         cspace_polygons(other, ego, horizon_s=horizon)
+
+
+# --- overlap of oriented boxes -------------------------------------------------------------------
+
+box_state = st.tuples(
+    st.floats(-8, 8), st.floats(-8, 8), st.floats(-math.pi, math.pi),
+    st.floats(0.5, 6), st.floats(0.5, 3),
+)  # fmt: skip
+
+
+@settings(max_examples=300, deadline=None)
+@given(box_state, box_state)
+def test_boxes_overlap_agrees_with_shapely(a: tuple, b: tuple) -> None:
+    from esovg_drive.cspace import boxes_overlap
+
+    def polygon(s: tuple) -> Polygon:
+        corners = box_corners(np.array([[s[0], s[1]]]), np.array([s[2]]),
+                              np.array([s[3]]), np.array([s[4]]))[0]  # fmt: skip
+        return Polygon(corners)
+
+    pa, pb = polygon(a), polygon(b)
+    expected = pa.intersection(pb).area
+    got = bool(boxes_overlap(np.array(a[:2]), a[2], np.array(a[3:]),
+                             np.array(b[:2]), b[2], np.array(b[3:])))  # fmt: skip
+    if expected > 1e-9:
+        assert got
+    elif not pa.intersects(pb):
+        assert not got
+
+
+def test_boxes_overlap_broadcasts_over_times_and_vehicles() -> None:
+    from esovg_drive.cspace import boxes_overlap
+
+    ego = np.column_stack([np.arange(5.0) * 2.0, np.zeros(5)])  # (T, 2): driving along +x
+    others = np.stack([np.column_stack([np.full(5, 8.0), np.zeros(5)]),  # stands at x = 8
+                       np.column_stack([np.zeros(5), np.full(5, 10.0)])])  # far to the side
+    size = np.array([4.0, 2.0])
+    overlap = boxes_overlap(ego[None], np.zeros((1, 5)), size, others, np.zeros((2, 5)), size)
+    assert overlap.shape == (2, 5)
+    assert overlap[0].tolist() == [False, False, False, True, True]  # x = 4 only touches
+    assert not overlap[1].any()

@@ -154,6 +154,42 @@ class _ReplanningMixin:
             time_s=float(self.time),
         )
 
+    def forecast(self, indices: Any, times_s: Any) -> np.ndarray:
+        """``(M, T, 3)`` predicted ``x, y, heading`` of ``planning_scene().others[indices]``
+        at ``times_s`` from now (world frame, m, rad).
+
+        Vehicles that follow lanes keep their speed along their route (highway-env's
+        ``predict_trajectory_constant_speed``, which follows curved lanes); other vehicles
+        keep their velocity; static objects stay where they are.
+        """
+        others = [v for v in self.road.vehicles if v is not self.vehicle] + list(self.road.objects)
+        times = np.asarray(times_s, dtype=float)
+        out = np.zeros((len(indices), len(times), 3))
+        for row, k in enumerate(np.asarray(indices, dtype=int).tolist()):
+            o = others[k]
+            predict = getattr(o, "predict_trajectory_constant_speed", None)
+            lane = getattr(o, "lane", None)
+            if predict is not None and lane is not None:
+                try:
+                    positions, headings = predict(times)
+                except (IndexError, KeyError):
+                    # highway-env 1.12 can pick a lane id the next road lacks: follow the
+                    # current lane (its geometry continues past its end) instead.
+                    s0 = float(lane.local_coordinates(o.position)[0])
+                    arc = s0 + float(o.speed) * times
+                    positions = [lane.position(float(a), 0.0) for a in arc]
+                    headings = [lane.heading_at(float(a)) for a in arc]
+                out[row, :, :2] = np.asarray(positions, dtype=float)
+                out[row, :, 2] = np.asarray(headings, dtype=float)
+            else:
+                speed = float(getattr(o, "speed", 0.0))
+                direction = np.array([np.cos(o.heading), np.sin(o.heading)])
+                out[row, :, :2] = np.asarray(o.position, dtype=float) + np.outer(
+                    times * speed, direction
+                )
+                out[row, :, 2] = float(o.heading)
+        return out
+
     def targets(
         self, distance_m: float, lane_offsets: tuple[int, ...] = (-1, 0, 1)
     ) -> list[Target]:
