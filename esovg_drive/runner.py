@@ -14,9 +14,14 @@ same seeds give the same files apart from the timing columns.
 
 from __future__ import annotations
 
+import csv
+import io
+import json
 import math
+import os
 import time
-import traceback
+from array import array
+from collections.abc import Callable, Iterator
 from dataclasses import dataclass
 from pathlib import Path
 from typing import Any, Protocol
@@ -84,10 +89,12 @@ class EpisodeResult:
 
     row: dict[str, Any]
     steps: list[dict[str, Any]]
+    trace: str = ""
+    """The traceback of a failed episode that raised, for the console (not written)."""
 
 
-def _percentile(values: list[float], q: float) -> float:
-    return float(np.percentile(values, q)) if values else math.nan
+def _percentile(values: Any, q: float) -> float:
+    return float(np.percentile(values, q)) if len(values) else math.nan
 
 
 def run_episode(
@@ -209,7 +216,8 @@ def _episode_loop(
 
 @dataclass(frozen=True)
 class RunSummary:
-    """Aggregates of a run, and where its files are."""
+    """Aggregates of a run (finished episodes of earlier, resumed runs included), and where
+    its files are."""
 
     out: Path
     episodes: int
@@ -221,6 +229,11 @@ class RunSummary:
     plan_p99_ms: float
     env_step_p50_ms: float
     n_no_path: int
+    workers: int = 1
+    """Worker processes that played the episodes (1: this process)."""
+    backend: str = "local"
+    n_resumed: int = 0
+    """Episodes already finished in ``out`` and kept by ``resume=True``."""
 
     @property
     def plan_p99_over_env_p50(self) -> float:
@@ -240,6 +253,158 @@ class RunSummary:
         return "\n".join(lines)
 
 
+class ResumeError(ValueError):
+    """A run that cannot be resumed into its folder; the message says what differs."""
+
+
+#: Settings in run.json that a resumed run must share with the run it continues.
+RESUME_KEYS = ("env", "agent", "seed", "max_steps")
+
+
+def _differences(old: Any, new: Any, prefix: str) -> list[str]:
+    if isinstance(old, dict) and isinstance(new, dict):
+        keys = list(old) + [k for k in new if k not in old]
+        found: list[str] = []
+        for key in keys:
+            found += _differences(old.get(key), new.get(key), f"{prefix}.{key}")
+        return found
+    return [] if old == new else [f"{prefix} ({old!r} in run.json, {new!r} now)"]
+
+
+def _check_resumable(record_path: Path, settings: dict[str, Any]) -> None:
+    try:
+        old = json.loads(record_path.read_text())["settings"]
+    except (OSError, ValueError, KeyError, TypeError) as exc:
+        raise ResumeError(f"resume: cannot read the settings of {record_path}: {exc}") from exc
+    new = json.loads(json.dumps(settings, default=str))
+    found: list[str] = []
+    for key in RESUME_KEYS:
+        found += _differences(old.get(key), new.get(key), key)
+    if found:
+        raise ResumeError(
+            f"resume: {record_path} was written with other settings; differing: "
+            + "; ".join(found[:5])
+            + (f" and {len(found) - 5} more" if len(found) > 5 else "")
+            + " (use another --out, or run without --resume to start over)"
+        )
+
+
+def complete_rows(path: Path, fields: tuple[str, ...]) -> list[dict[str, str]]:
+    """The whole rows of a CSV written by :class:`RowWriter`: a torn last line is dropped.
+
+    Raises :class:`ResumeError` when the file's header is not ``fields``.
+    """
+    if not path.exists():
+        return []
+    text = path.read_text(newline="")
+    text = text[: text.rfind("\n") + 1]  # a row is whole only with its line end
+    rows: list[dict[str, str]] = []
+    reader = csv.reader(io.StringIO(text, newline=""))
+    try:
+        header = next(reader, None)
+        if header is None:
+            return rows
+        if header != list(fields):
+            raise ResumeError(f"resume: {path}: its columns are not those of this version")
+        for values in reader:
+            if len(values) != len(fields):
+                break
+            rows.append(dict(zip(fields, values, strict=True)))
+    except csv.Error:
+        pass  # a torn quoted field: keep the rows before it
+    return rows
+
+
+def _write_rows_atomic(path: Path, fields: tuple[str, ...], rows: list[dict[str, str]]) -> None:
+    tmp = path.with_suffix(path.suffix + ".tmp")
+    with tmp.open("w", newline="") as f:
+        writer = csv.DictWriter(f, fieldnames=list(fields))
+        writer.writeheader()
+        writer.writerows(rows)
+        f.flush()
+        os.fsync(f.fileno())
+    os.replace(tmp, path)
+
+
+def _recover(out: Path) -> tuple[list[dict[str, str]], list[dict[str, str]]]:
+    """Keep the finished episodes in ``out`` (rewritten whole); return their rows."""
+    episodes: list[dict[str, str]] = []
+    seen: set[int] = set()
+    for row in complete_rows(out / "episodes.csv", EPISODE_FIELDS):
+        try:
+            episode = int(row["episode"])
+        except ValueError:
+            break
+        if episode not in seen:
+            seen.add(episode)
+            episodes.append(row)
+    # steps are written before their episode's row: those of unfinished episodes go
+    steps = [
+        s for s in complete_rows(out / "steps.csv", STEP_FIELDS) if _int(s["episode"]) in seen
+    ]
+    _write_rows_atomic(out / "episodes.csv", EPISODE_FIELDS, episodes)
+    _write_rows_atomic(out / "steps.csv", STEP_FIELDS, steps)
+    return episodes, steps
+
+
+def _int(text: str) -> int | None:
+    try:
+        return int(text)
+    except ValueError:
+        return None
+
+
+def _flag(value: Any) -> bool:
+    return value is True or value == "True"
+
+
+class _Totals:
+    """Running aggregates of a run's rows (written values or their CSV strings)."""
+
+    def __init__(self) -> None:
+        self.plan_ms = array("d")
+        self.env_ms = array("d")
+        self.speeds = array("d")
+        self.episodes = self.failed = self.crashed = self.offroad = self.no_path = 0
+
+    def add_steps(self, steps: list[dict[str, Any]]) -> None:
+        self.plan_ms.extend(float(s["plan_ms"]) for s in steps)
+        self.env_ms.extend(float(s["env_step_ms"]) for s in steps)
+
+    def add_row(self, row: dict[str, Any]) -> None:
+        self.episodes += 1
+        if _flag(row["failed"]):
+            self.failed += 1
+            return
+        self.speeds.append(float(row["mean_speed_mps"]))
+        self.crashed += int(_flag(row["crashed"]))
+        self.offroad += int(_flag(row["offroad"]))
+        self.no_path += int(row["n_no_path"])
+
+
+def _check_run_args(
+    workers: int, backend: str, address: str | None, episode_timeout_s: float | None
+) -> None:
+    from esovg_drive.backends import BACKENDS, BackendError
+
+    if isinstance(workers, bool) or not isinstance(workers, int) or workers < 1:
+        raise ValueError(f"workers: must be an integer of at least 1, got {workers!r}")
+    if backend not in BACKENDS:
+        choices = ", ".join(BACKENDS)
+        raise BackendError(f"backend: expected one of {choices}, got {backend!r}")
+    if address is not None and backend != "ray":
+        raise BackendError(f"address: only the ray backend joins a cluster, got {backend!r}")
+    if episode_timeout_s is not None and not (
+        isinstance(episode_timeout_s, int | float)
+        and not isinstance(episode_timeout_s, bool)
+        and math.isfinite(episode_timeout_s)
+        and episode_timeout_s > 0
+    ):
+        raise ValueError(
+            f"episode_timeout_s: must be a positive number of seconds, got {episode_timeout_s!r}"
+        )
+
+
 def run(
     env_preset: EnvPreset,
     agent_preset: AgentPreset,
@@ -249,91 +414,155 @@ def run(
     progress: bool = True,
     max_steps: int | None = None,
     observer: ObserverFactory | None = None,
+    *,
+    workers: int = 1,
+    backend: str = "local",
+    address: str | None = None,
+    resume: bool = False,
+    episode_timeout_s: float | None = None,
+    on_episode: Callable[[EpisodeResult], None] | None = None,
 ) -> RunSummary:
     """Run ``episodes`` seeded episodes (seeds ``seed, seed + 1, ...``) headless into ``out``.
 
-    ``observer`` makes a :class:`StepObserver` per episode (snapshots, video).
+    Parameters
+    ----------
+    observer
+        Makes a :class:`StepObserver` per episode (snapshots, video), in the process that
+        plays the episode.
+    workers
+        Processes that play episodes. With 1 and no time limit the episodes run in this
+        process, as a plain loop; otherwise on ``backend``. Rows are written in episode
+        order whatever the order the episodes end in, and the files are those of a run
+        in this process apart from the timing columns (:data:`TIMING_FIELDS`).
+    backend
+        ``"local"``: a pool of local worker processes; ``"ray"``: Ray tasks, on a local Ray
+        instance of ``workers`` CPUs or, with ``address``, on that cluster.
+    resume
+        Continue the run in ``out``: episodes in its ``episodes.csv`` are kept and skipped,
+        a torn last line and the steps of unfinished episodes are dropped. Raises
+        :class:`ResumeError` when ``out/run.json`` has other presets, seed or step cap.
+    episode_timeout_s
+        Wall-clock limit of one episode, s: an episode past it is a failed row (its worker
+        is replaced). A worker process that dies fails its episode in the same way.
+    on_episode
+        Called in this process with each episode's result, in episode order, after its
+        rows are on disk.
     """
-    from esovg_drive.agents import make_agent
+    from esovg_drive.backends import EpisodeJob, EpisodeWorker, play_local, play_ray
 
     if episodes < 1:
         raise ValueError(f"episodes: must be at least 1, got {episodes}")
-    out.mkdir(parents=True, exist_ok=True)
+    _check_run_args(workers, backend, address, episode_timeout_s)
+    if backend == "ray":
+        from esovg_drive.backends import require_ray
+
+        require_ray()
     cap = max_steps if max_steps is not None else env_preset.max_steps
+    in_process = backend == "local" and workers == 1 and episode_timeout_s is None
+    settings: dict[str, Any] = {
+        "env": preset_record(env_preset),
+        "agent": preset_record(agent_preset),
+        "episodes": episodes,
+        "seed": seed,
+        "max_steps": cap,
+        "backend": backend,
+        "workers": workers,
+        "in_process": in_process,
+        "address": address,
+        "episode_timeout_s": episode_timeout_s,
+        "latency_under_load": workers > 1,
+    }
+    out.mkdir(parents=True, exist_ok=True)
+    kept_rows: list[dict[str, str]] = []
+    kept_steps: list[dict[str, str]] = []
+    record_path = out / "run.json"
+    if resume and record_path.exists():
+        _check_resumable(record_path, settings)
+        kept_rows, kept_steps = _recover(out)
+    done = {int(row["episode"]) for row in kept_rows}
+    todo = [i for i in range(episodes) if i not in done]
+    settings["n_resumed"] = len(done)
     write_json_atomic(
-        out / "run.json",
-        machine_header(
-            {
-                "env": preset_record(env_preset),
-                "agent": preset_record(agent_preset),
-                "episodes": episodes,
-                "seed": seed,
-                "max_steps": cap,
-            },
-            extra_packages=("gymnasium", "highway-env"),
-        ),
+        record_path, machine_header(settings, extra_packages=("gymnasium", "highway-env"))
     )
-    render_mode = observer.render_mode if observer is not None else None
-    env = make_env(env_preset, render_mode)
-    agent = make_agent(agent_preset)
-    plan_all: list[float] = []
-    env_all: list[float] = []
-    speeds: list[float] = []
-    counts = {"failed": 0, "crashed": 0, "offroad": 0, "no_path": 0}
+    totals = _Totals()
+    totals.add_steps(kept_steps)
+    for row in kept_rows:
+        totals.add_row(row)
+    del kept_steps
+    jobs = [
+        EpisodeJob(env_preset, agent_preset, i, seed + i, cap, out, observer, episode_timeout_s)
+        for i in todo
+    ]
+    n_workers = max(1, min(workers, len(jobs)))
+    info: dict[str, Any] = {"workers": n_workers}
+    if not jobs:
+        results: Iterator[EpisodeResult] = iter(())
+    elif in_process:
+        results = _play_here(jobs, EpisodeWorker(env_preset, agent_preset, observer))
+    elif backend == "ray":
+        results = play_ray(jobs, n_workers, address, info)
+    else:
+        results = play_local(jobs, n_workers, episode_timeout_s)
+    waiting: dict[int, EpisodeResult] = {}  # finished ahead of an earlier episode
+    order = iter(todo)
+    next_episode = next(order, None)
     with (
-        RowWriter(out / "episodes.csv", EPISODE_FIELDS) as ep_writer,
-        RowWriter(out / "steps.csv", STEP_FIELDS) as step_writer,
-    ):
-        bar = tqdm(
-            range(episodes),
+        RowWriter(out / "episodes.csv", EPISODE_FIELDS, append=bool(done)) as ep_writer,
+        RowWriter(out / "steps.csv", STEP_FIELDS, append=bool(done)) as step_writer,
+        tqdm(
+            total=episodes,
+            initial=len(done),
             desc=f"{env_preset.name} / {agent_preset.name}",
             unit="episode",
             disable=not progress,
-        )
-        for i in bar:
-            episode_seed = seed + i
-            try:
-                watcher = observer(out, i) if observer is not None else None
-                result = run_episode(env, agent, i, episode_seed, cap, watcher)
-            except Exception as exc:  # an episode that raises is recorded; the run goes on
-                row = {key: "" for key in EPISODE_FIELDS}
-                row.update(
-                    episode=i,
-                    seed=episode_seed,
-                    failed=True,
-                    error=f"{type(exc).__name__}: {exc}".replace("\n", " ")[:500],
-                )
-                ep_writer.write(row)
-                counts["failed"] += 1
-                if progress:
+        ) as bar,
+    ):
+        try:
+            for result in results:
+                bar.update(1)
+                episode = int(result.row["episode"])
+                if _flag(result.row["failed"]) and progress:
                     tqdm.write(
-                        f"episode {i} (seed {episode_seed}) failed:\n"
-                        + traceback.format_exc(limit=3)
+                        f"episode {episode} (seed {result.row['seed']}) failed:\n"
+                        + (result.trace or result.row["error"])
                     )
-                try:
-                    env.close()
-                finally:
-                    env = make_env(env_preset, render_mode)
-                continue
-            step_writer.write_many(result.steps)
-            ep_writer.write(result.row)
-            plan_all.extend(s["plan_ms"] for s in result.steps)
-            env_all.extend(s["env_step_ms"] for s in result.steps)
-            speeds.append(result.row["mean_speed_mps"])
-            counts["crashed"] += int(result.row["crashed"])
-            counts["offroad"] += int(result.row["offroad"])
-            counts["no_path"] += int(result.row["n_no_path"])
-            bar.set_postfix(crashed=counts["crashed"], failed=counts["failed"])
-    env.close()
+                waiting[episode] = result
+                while next_episode in waiting:
+                    ready = waiting.pop(next_episode)
+                    step_writer.write_many(ready.steps)
+                    ep_writer.write(ready.row)
+                    totals.add_steps(ready.steps)
+                    totals.add_row(ready.row)
+                    if on_episode is not None:
+                        on_episode(ready)
+                    next_episode = next(order, None)
+                bar.set_postfix(crashed=totals.crashed, failed=totals.failed)
+        finally:
+            close = getattr(results, "close", None)
+            if close is not None:
+                close()
     return RunSummary(
         out=out,
-        episodes=episodes,
-        failed=counts["failed"],
-        crashed=counts["crashed"],
-        offroad=counts["offroad"],
-        mean_speed_mps=float(np.mean(speeds)) if speeds else math.nan,
-        plan_p50_ms=_percentile(plan_all, 50),
-        plan_p99_ms=_percentile(plan_all, 99),
-        env_step_p50_ms=_percentile(env_all, 50),
-        n_no_path=counts["no_path"],
+        episodes=totals.episodes,
+        failed=totals.failed,
+        crashed=totals.crashed,
+        offroad=totals.offroad,
+        mean_speed_mps=float(np.mean(totals.speeds)) if totals.speeds else math.nan,
+        plan_p50_ms=_percentile(totals.plan_ms, 50),
+        plan_p99_ms=_percentile(totals.plan_ms, 99),
+        env_step_p50_ms=_percentile(totals.env_ms, 50),
+        n_no_path=totals.no_path,
+        workers=1 if in_process else int(info["workers"]),
+        backend=backend,
+        n_resumed=len(done),
     )
+
+
+def _play_here(jobs: list[Any], worker: Any) -> Iterator[EpisodeResult]:
+    """Play ``jobs`` one after another in this process."""
+    try:
+        for job in jobs:
+            yield worker.play(job.episode, job.seed, job.max_steps, job.out)
+    finally:
+        worker.close()

@@ -72,12 +72,16 @@ def write_text_atomic(path: Path, text: str) -> None:
 class RowWriter:
     """A CSV file written one whole, flushed row at a time (an interrupted run keeps its rows)."""
 
-    def __init__(self, path: Path, fields: Sequence[str]) -> None:
+    def __init__(self, path: Path, fields: Sequence[str], append: bool = False) -> None:
+        """Start ``path`` with a header row, or with ``append`` add rows to its end (a
+        header is written only when the file is missing or empty)."""
         self.path = path
         self.fields = list(fields)
-        self._file: IO[str] = path.open("w", newline="")
+        fresh = not append or not path.exists() or path.stat().st_size == 0
+        self._file: IO[str] = path.open("w" if not append else "a", newline="")
         self._writer = csv.DictWriter(self._file, fieldnames=self.fields, extrasaction="raise")
-        self._writer.writeheader()
+        if fresh:
+            self._writer.writeheader()
         self._file.flush()
 
     def write(self, row: Mapping[str, Any]) -> None:
