@@ -103,9 +103,87 @@ def _run_static(args: argparse.Namespace) -> int:
     return 0 if report.mismatches == 0 else 1
 
 
+def _positive_int(flag: str):
+    def parse(text: str) -> int:
+        try:
+            value = int(text)
+        except ValueError:
+            raise argparse.ArgumentTypeError(f"{flag}: expected an integer, got {text!r}") from None
+        if value < 1:
+            raise argparse.ArgumentTypeError(f"{flag}: must be at least 1, got {value}")
+        return value
+
+    return parse
+
+
+def _positive_seconds(text: str) -> float:
+    try:
+        value = float(text)
+    except ValueError:
+        raise argparse.ArgumentTypeError(
+            f"--episode-timeout: expected seconds, got {text!r}"
+        ) from None
+    if not (value > 0 and value != float("inf")):
+        raise argparse.ArgumentTypeError(f"--episode-timeout: must be > 0 s, got {text!r}")
+    return value
+
+
+def _add_scale_args(p: argparse.ArgumentParser) -> None:
+    """``esovg-drive run``: workers, backend, resume and the episode time limit."""
+    from esovg_drive.backends import BACKENDS
+
+    p.add_argument(
+        "--workers",
+        type=_positive_int("--workers"),
+        default=None,
+        help="worker processes (default: all cores); 1 runs the episodes in this process",
+    )
+    p.add_argument(
+        "--backend",
+        choices=BACKENDS,
+        default="local",
+        help="local: a pool of local processes (default); ray: Ray tasks on a local Ray "
+        'instance or the cluster at --address (pip install "esovg-drive[ray]")',
+    )
+    p.add_argument(
+        "--address",
+        default=None,
+        help="with --backend ray: the Ray cluster to join (e.g. auto or ray://host:10001)",
+    )
+    p.add_argument(
+        "--resume",
+        action="store_true",
+        help="continue the run in --out: keep its finished episodes and play the others",
+    )
+    p.add_argument(
+        "--episode-timeout",
+        type=_positive_seconds,
+        default=None,
+        metavar="SECONDS",
+        help="wall-clock limit of one episode; an episode past it is recorded as failed",
+    )
+
+
+def _scale_kwargs(args: argparse.Namespace) -> dict[str, object] | str:
+    """``run()`` keywords from the scale flags, or the message of a bad combination."""
+    import os
+
+    if args.address is not None and args.backend != "ray":
+        return "--address: only with --backend ray"
+    workers = args.workers if args.workers is not None else (os.cpu_count() or 1)
+    return {
+        "workers": workers,
+        "backend": args.backend,
+        "address": args.address,
+        "resume": args.resume,
+        "episode_timeout_s": args.episode_timeout,
+    }
+
+
 def _run_episodes(args: argparse.Namespace) -> int:
+    from esovg_drive.backends import BackendError
     from esovg_drive.presets import PresetError, load_agent_preset, load_env_preset
-    from esovg_drive.runner import run
+    from esovg_drive.runner import ResumeError, run
 
     try:
         env_preset = load_env_preset(args.env)
@@ -119,21 +197,99 @@ def _run_episodes(args: argparse.Namespace) -> int:
     if args.max_steps is not None and args.max_steps < 1:
         print("esovg-drive: --max-steps must be at least 1", file=sys.stderr)
         return 2
+    scale = _scale_kwargs(args)
+    if isinstance(scale, str):
+        print(f"esovg-drive: {scale}", file=sys.stderr)
+        return 2
+    if scale["workers"] != 1 or scale["backend"] == "ray":
+        print(
+            f"note: {scale['workers']} workers share the cores: the latency columns "
+            "(plan_*_ms, env_step_*_ms) are measured under load, compare them only "
+            "with --workers 1 on an unloaded core",
+            file=sys.stderr,
+        )
     out = args.out or Path("results") / f"{env_preset.name}-{agent_preset.name}"
-    summary = run(
-        env_preset,
-        agent_preset,
-        args.episodes,
-        args.seed,
-        out,
-        progress=not args.no_progress,
-        max_steps=args.max_steps,
-    )
+    try:
+        summary = run(
+            env_preset,
+            agent_preset,
+            args.episodes,
+            args.seed,
+            out,
+            progress=not args.no_progress,
+            max_steps=args.max_steps,
+            **scale,  # type: ignore[arg-type]
+        )
+    except (BackendError, ResumeError) as exc:
+        print(f"esovg-drive: {exc}", file=sys.stderr)
+        return 2
     last_seed = args.seed + args.episodes - 1
-    print(f"{env_preset.name} / {agent_preset.name}, seeds {args.seed}..{last_seed}")
+    in_process = scale["workers"] == 1 and scale["backend"] == "local" and not args.episode_timeout
+    where = "this process" if in_process else f"{summary.workers} worker processes"
+    print(
+        f"{env_preset.name} / {agent_preset.name}, seeds {args.seed}..{last_seed} "
+        f"({summary.backend} backend, {where}"
+        + (f", {summary.n_resumed} episodes resumed" if summary.n_resumed else "")
+        + ")"
+    )
     print(summary.table())
     print(f"wrote {out / 'episodes.csv'}, {out / 'steps.csv'}, {out / 'run.json'}")
     return 0 if summary.failed == 0 else 1
+
+
+def _add_soak_args(bench_sub: argparse._SubParsersAction) -> None:
+    """``esovg-drive bench soak``: memory over many short episodes."""
+    soak = bench_sub.add_parser(
+        "soak", help="many short episodes: RSS of the parent and the workers over the run"
+    )
+    soak.add_argument("--episodes", type=_positive_int("--episodes"), default=1000)
+    soak.add_argument(
+        "--max-steps", type=_positive_int("--max-steps"), default=20, help="steps per episode"
+    )
+    soak.add_argument(
+        "--workers",
+        type=_positive_int("--workers"),
+        default=None,
+        help="worker processes (default: all cores)",
+    )
+    soak.add_argument("--env", default="highway", help="env preset (default highway)")
+    soak.add_argument("--agent", default="esovg", help="agent preset (default esovg)")
+    soak.add_argument(
+        "--sample-every",
+        type=_positive_int("--sample-every"),
+        default=10,
+        help="episodes between RSS samples (default 10)",
+    )
+    soak.add_argument(
+        "--out", type=Path, default=Path("results/bench-soak"), help="output folder"
+    )
+    soak.add_argument("--no-progress", action="store_true", help="hide the progress bar")
+
+
+def _run_soak(args: argparse.Namespace) -> int:
+    import os
+
+    from esovg_drive.bench.soak import run_soak
+    from esovg_drive.presets import PresetError
+
+    workers = args.workers if args.workers is not None else (os.cpu_count() or 1)
+    try:
+        report = run_soak(
+            args.out,
+            episodes=args.episodes,
+            max_steps=args.max_steps,
+            workers=workers,
+            env=args.env,
+            agent=args.agent,
+            sample_every=args.sample_every,
+            progress=not args.no_progress,
+        )
+    except PresetError as exc:
+        print(f"esovg-drive: {exc}", file=sys.stderr)
+        return 2
+    print(report.summary)
+    print(f"wrote {report.csv_path}, {report.header_path}, {report.plot_path}")
+    return 0 if report.figures["failed"] == 0 else 1
 
 
 def build_parser() -> argparse.ArgumentParser:
@@ -161,12 +317,14 @@ def build_parser() -> argparse.ArgumentParser:
         "--out", type=Path, default=None, help="output folder (default results/<env>-<agent>)"
     )
     run_p.add_argument("--no-progress", action="store_true", help="hide the progress bar")
+    _add_scale_args(run_p)
     bench = sub.add_parser("bench", help="benchmarks (no subcommand: a quick run of each)")
     bench_sub = bench.add_subparsers(dest="bench_command")
     static = bench_sub.add_parser(
         "static", help="the paper's Tables 2-3 and Figures 4-5, with peers, on random fields"
     )
     _add_static_args(static)
+    _add_soak_args(bench_sub)
     bench.add_argument(
         "--out",
         type=Path,
@@ -186,6 +344,8 @@ def main(argv: Sequence[str] | None = None) -> int:
     if args.command == "bench":
         if args.bench_command == "static":
             return _run_static(args)
+        if args.bench_command == "soak":
+            return _run_soak(args)
         quick = build_parser().parse_args(
             ["bench", "static", "--quick", "--out", str(args.out / "static")]
             + (["--no-progress"] if args.no_progress else [])
