@@ -262,13 +262,14 @@ RESUME_KEYS = ("env", "agent", "seed", "max_steps")
 
 
 def _differences(old: Any, new: Any, prefix: str) -> list[str]:
+    """Dotted keys under ``prefix`` whose values differ."""
     if isinstance(old, dict) and isinstance(new, dict):
         keys = list(old) + [k for k in new if k not in old]
         found: list[str] = []
         for key in keys:
             found += _differences(old.get(key), new.get(key), f"{prefix}.{key}")
         return found
-    return [] if old == new else [f"{prefix} ({old!r} in run.json, {new!r} now)"]
+    return [] if old == new else [prefix]
 
 
 def _check_resumable(record_path: Path, settings: dict[str, Any]) -> None:
@@ -279,13 +280,16 @@ def _check_resumable(record_path: Path, settings: dict[str, Any]) -> None:
     new = json.loads(json.dumps(settings, default=str))
     found: list[str] = []
     for key in RESUME_KEYS:
-        found += _differences(old.get(key), new.get(key), key)
+        keys = _differences(old.get(key), new.get(key), key)
+        if keys == [key]:
+            found.append(f"{key} ({old.get(key)!r} in run.json, {new.get(key)!r} now)")
+        elif keys:
+            found.append(f"{key} ({', '.join(keys)})")
     if found:
         raise ResumeError(
-            f"resume: {record_path} was written with other settings; differing: "
-            + "; ".join(found[:5])
-            + (f" and {len(found) - 5} more" if len(found) > 5 else "")
-            + " (use another --out, or run without --resume to start over)"
+            f"resume: {record_path} was written with other settings: "
+            + "; ".join(found)
+            + " differ (use another --out, or run without --resume to start over)"
         )
 
 
@@ -296,7 +300,8 @@ def complete_rows(path: Path, fields: tuple[str, ...]) -> list[dict[str, str]]:
     """
     if not path.exists():
         return []
-    text = path.read_text(newline="")
+    with path.open(newline="") as f:
+        text = f.read()
     text = text[: text.rfind("\n") + 1]  # a row is whole only with its line end
     rows: list[dict[str, str]] = []
     reader = csv.reader(io.StringIO(text, newline=""))

@@ -37,8 +37,10 @@ def read_csv(path: Path) -> tuple[list[str], list[dict[str, str]]]:
 
 
 def run_cli(out: Path, *extra: str, env: str = "highway", agent: str = "esovg") -> int:
+    """``esovg-drive run`` in this process (``--workers 1``: monkeypatched agents apply)."""
     args = ["run", "--env", env, "--agent", agent, "--out", str(out), "--no-progress"]
-    return main([*args, *extra])
+    workers = [] if "--workers" in extra else ["--workers", "1"]
+    return main([*args, *workers, *extra])
 
 
 def small_env_preset(tmp_path: Path, vehicles: int = 5) -> Path:
