@@ -205,7 +205,7 @@ def play_local(jobs: Sequence[EpisodeJob], workers: int, timeout_s: float | None
     try:
         futures = {pool.schedule(play_job, args=(job,), timeout=timeout_s): job for job in jobs}
         for future in as_completed(futures):
-            job = futures[future]
+            job = futures.pop(future)  # a finished future holds its result: let both go
             try:
                 yield future.result()
             except TimeoutError:
