@@ -101,6 +101,17 @@ class EpisodeWorker:
             self.render_mode,
         )
 
+    def prepare(self) -> None:
+        """Build the env and the agent now; a failure is left for :meth:`play` to record."""
+        from esovg_drive.agents import make_agent
+        from esovg_drive.runner import make_env
+
+        with contextlib.suppress(Exception):
+            if self._env is None:
+                self._env = make_env(self.env_preset, self.render_mode)
+            if self._agent is None:
+                self._agent = make_agent(self.agent_preset)
+
     def play(self, episode: int, seed: int, max_steps: int | None, out: Path) -> Any:
         """One episode's :class:`~esovg_drive.runner.EpisodeResult`; an exception that the
         episode raises becomes a failed result (KeyboardInterrupt and the like propagate)."""
@@ -136,25 +147,42 @@ class EpisodeWorker:
 _worker: EpisodeWorker | None = None
 
 
-def play_job(job: EpisodeJob) -> Any:
-    """Play ``job`` in this (worker) process, reusing its env and agent between episodes."""
+def prepare_worker(env_preset: EnvPreset, agent_preset: AgentPreset, observer: Any) -> None:
+    """Pool initializer: build this process's env and agent before its first episode, so
+    that the episode time limit does not count them. Never raises (pebble would restart
+    the worker forever): a failure is recorded by the first episode."""
+    global _worker
+    with contextlib.suppress(Exception):
+        _worker = EpisodeWorker(env_preset, agent_preset, observer)
+        _worker.prepare()
+
+
+def _worker_for(job: EpisodeJob) -> EpisodeWorker:
     global _worker
     if _worker is None or not _worker.matches(job):
         if _worker is not None:
             _worker.close()
         _worker = EpisodeWorker(job.env_preset, job.agent_preset, job.observer)
     _worker.observer = job.observer
-    return _worker.play(job.episode, job.seed, job.max_steps, job.out)
+    return _worker
+
+
+def play_job(job: EpisodeJob) -> Any:
+    """Play ``job`` in this (worker) process, reusing its env and agent between episodes."""
+    return _worker_for(job).play(job.episode, job.seed, job.max_steps, job.out)
 
 
 def play_job_with_alarm(job: EpisodeJob) -> Any:
     """:func:`play_job` under a SIGALRM time limit (Ray tasks: Ray has no task timeout).
 
-    The alarm interrupts Python code only: an episode stuck inside a C call is not stopped.
+    The env and the agent are built before the alarm is set (an alarm in the middle of an
+    import would leave the module half made). The alarm interrupts Python code only: an
+    episode stuck inside a C call is not stopped.
     """
     limit = job.timeout_s
     if not limit or threading.current_thread() is not threading.main_thread():
         return play_job(job)
+    _worker_for(job).prepare()
 
     def expire(signum: int, frame: Any) -> None:
         raise EpisodeTimeout(timeout_message(job.episode, limit))
@@ -201,7 +229,13 @@ def play_local(jobs: Sequence[EpisodeJob], workers: int, timeout_s: float | None
 
     from pebble import ProcessExpired, ProcessPool
 
-    pool = ProcessPool(max_workers=workers, context=start_context())
+    first = jobs[0]
+    pool = ProcessPool(
+        max_workers=workers,
+        context=start_context(),
+        initializer=prepare_worker,
+        initargs=(first.env_preset, first.agent_preset, first.observer),
+    )
     try:
         futures = {pool.schedule(play_job, args=(job,), timeout=timeout_s): job for job in jobs}
         for future in as_completed(futures):

@@ -8,8 +8,12 @@ Files in the output folder:
   gymnasium and highway-env, so the run can be reproduced.
 
 Rows are appended and flushed as each episode finishes, so an interrupted run keeps every
-finished episode; an episode that raises is recorded as failed and the run goes on. The
-same seeds give the same files apart from the timing columns.
+finished episode, and ``resume=True`` continues it; an episode that raises is recorded as
+failed and the run goes on. The same seeds give the same files apart from the timing
+columns, whether the episodes run in this process, on local worker processes or on Ray
+(``workers``, ``backend``; see :mod:`esovg_drive.backends`): rows are written in episode
+order. On worker processes an episode past ``episode_timeout_s``, or whose worker dies, is
+a failed row too, and a new worker takes over.
 """
 
 from __future__ import annotations
