@@ -136,7 +136,8 @@ def _add_scale_args(p: argparse.ArgumentParser) -> None:
         "--workers",
         type=_positive_int("--workers"),
         default=None,
-        help="worker processes (default: all cores); 1 runs the episodes in this process",
+        help="worker processes (default: all cores); 1 runs the episodes in this process "
+        "(in one worker process with --episode-timeout)",
     )
     p.add_argument(
         "--backend",
@@ -242,9 +243,14 @@ def _add_soak_args(bench_sub: argparse._SubParsersAction) -> None:
     soak = bench_sub.add_parser(
         "soak", help="many short episodes: RSS of the parent and the workers over the run"
     )
-    soak.add_argument("--episodes", type=_positive_int("--episodes"), default=1000)
     soak.add_argument(
-        "--max-steps", type=_positive_int("--max-steps"), default=20, help="steps per episode"
+        "--episodes", type=_positive_int("--episodes"), default=1000, help="default 1000"
+    )
+    soak.add_argument(
+        "--max-steps",
+        type=_positive_int("--max-steps"),
+        default=20,
+        help="steps per episode (default 20)",
     )
     soak.add_argument(
         "--workers",
@@ -261,7 +267,10 @@ def _add_soak_args(bench_sub: argparse._SubParsersAction) -> None:
         help="episodes between RSS samples (default 10)",
     )
     soak.add_argument(
-        "--out", type=Path, default=Path("results/bench-soak"), help="output folder"
+        "--out",
+        type=Path,
+        default=Path("results/bench-soak"),
+        help="output folder (default results/bench-soak)",
     )
     soak.add_argument("--no-progress", action="store_true", help="hide the progress bar")
 
