@@ -618,18 +618,18 @@ class PlanningAgent:
         # A vehicle whose C-space covers the ego is alongside, not ahead on the path.
         alongside = shapely.contains_xy(array, path[0, 0], path[0, 1])
         hits = np.flatnonzero(shapely.intersects(line, array) & ~alongside)
-        best_gap, closing = math.inf, 0.0
-        for k in hits.tolist():
-            coords = shapely.get_coordinates(line.intersection(present[k]))
-            if len(coords) == 0:
-                continue
-            gap = min(line.project(shapely.Point(c)) for c in coords)
-            if gap < best_gap:
-                best_gap = gap
-                closing = speed - float(nearby.speed[k]) * float(
-                    np.cos(nearby.heading[k] - heading)
-                )
-        return best_gap, closing
+        if len(hits) == 0:
+            return math.inf, 0.0
+        coords, owner = shapely.get_coordinates(
+            shapely.intersection(line, array[hits]), return_index=True
+        )
+        if len(coords) == 0:
+            return math.inf, 0.0
+        along = shapely.line_locate_point(line, shapely.points(coords))
+        first = int(np.argmin(along))  # the first point met (first polygon on ties)
+        k = int(hits[owner[first]])
+        closing = speed - float(nearby.speed[k]) * float(np.cos(nearby.heading[k] - heading))
+        return float(along[first]), closing
 
 
 class IdmAgent:
