@@ -289,12 +289,23 @@ def test_cspace_boundary_is_where_the_boxes_touch(other, ego, margin) -> None:
     margin=0.3,
     horizon=1.0,
 )
+# equal headings, no motion: the two polygons are the same parallelogram, where GEOS 3.14's
+# overlay once returned the whole of it as their difference
+@example(
+    other=(0.0, 0.0, 1.1735181920878412, 7.609375, 2.0, 0.0),
+    ego=(0.0, 0.0, 0.0, 7.609375, 2.0, 0.0),
+    turn=0.0,
+    margin=0.3741146318485749,
+    horizon=1.0,
+)
 def test_aligned_footprint_contains_the_exact_cspace(other, ego, turn, margin, horizon) -> None:
     ego = (*ego[:2], other[2] + turn, *ego[3:])
     (aligned,) = cspace_polygons(boxes([other]), boxes([ego]), margin, horizon, "aligned")
     assert aligned.is_valid
     exact = reference_cspace(other, ego, margin, horizon)
-    assert exact.difference(aligned).area < 1e-9
+    # Containment by a predicate, with a rounding allowance (an overlay's difference of two
+    # nearly equal polygons is not robust).
+    assert aligned.buffer(1e-9, join_style="mitre").covers(exact)
 
 
 @settings(max_examples=100, deadline=None)
