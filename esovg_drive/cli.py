@@ -103,6 +103,104 @@ def _run_static(args: argparse.Namespace) -> int:
     return 0 if report.mismatches == 0 else 1
 
 
+def _str_list(text: str) -> tuple[str, ...]:
+    return tuple(x.strip() for x in text.split(",") if x.strip())
+
+
+def _add_sim_parser(bench_sub: argparse._SubParsersAction) -> None:
+    p = bench_sub.add_parser(
+        "sim",
+        help="closed-loop replanning latency in highway-env: traffic density, env presets, "
+        "planners, horizons",
+    )
+    p.add_argument(
+        "--quick",
+        action="store_true",
+        help="small version: 10, 50 and 150 vehicles, rho 20 and VG, 1 seed, 30 steps "
+        "(about a minute)",
+    )
+    p.add_argument(
+        "--vehicles",
+        type=_int_list,
+        default=None,
+        help="vehicles_count values of the highway preset, comma-separated "
+        "(default 10,25,50,100,150)",
+    )
+    p.add_argument(
+        "--envs",
+        type=_str_list,
+        default=None,
+        help="further env presets at their defaults, comma-separated, '' for none "
+        "(default merge,roundabout,highway-dense)",
+    )
+    p.add_argument(
+        "--rhos",
+        type=_float_list,
+        default=None,
+        help="ESOVG opening angles in degrees (default 20,30,40; quick: 20)",
+    )
+    p.add_argument("--no-vg", action="store_true", help="skip the full visibility graph baseline")
+    p.add_argument(
+        "--horizons",
+        type=_float_list,
+        default=None,
+        help="target horizons in metres (default 60,120: the preset's and a longer one)",
+    )
+    p.add_argument("--seeds", type=int, default=None, help="episodes per configuration (default 3)")
+    p.add_argument("--seed", type=int, default=0, help="seed of the first episode (default 0)")
+    p.add_argument(
+        "--max-steps", type=int, default=None, help="steps per episode at most (default 150)"
+    )
+    p.add_argument(
+        "--out",
+        type=Path,
+        default=Path("results/bench-sim"),
+        help="output folder (default results/bench-sim)",
+    )
+    p.add_argument("--no-progress", action="store_true", help="hide the progress bar")
+
+
+def _run_sim(args: argparse.Namespace) -> int:
+    from esovg_drive.bench.sim import SimSettings, run_sim
+
+    chosen = {
+        "vehicles": args.vehicles,
+        "envs": args.envs,
+        "rhos_deg": args.rhos,
+        "horizons_m": args.horizons,
+        "n_seeds": args.seeds,
+        "max_steps": args.max_steps,
+    }
+    overrides = {k: v for k, v in chosen.items() if v is not None}
+    overrides.update(first_seed=args.seed, vg=not args.no_vg)
+    try:
+        settings = SimSettings.quick(**overrides) if args.quick else SimSettings(**overrides)
+    except ValueError as exc:
+        print(f"esovg-drive: {exc}", file=sys.stderr)
+        return 2
+    report = run_sim(settings, args.out, progress=not args.no_progress)
+    print(report.summary)
+    print(
+        f"wrote {report.csv_path}, {report.summary_path}, {report.table_path}, "
+        f"{report.header_path}, " + ", ".join(str(p) for p in report.plots)
+    )
+    return 0 if report.mismatches == 0 and report.failed == 0 else 1
+
+
+def _run_bench_all(args: argparse.Namespace) -> int:
+    """``esovg-drive bench``: static then sim, quick unless ``--full``, into ``--out``."""
+    size = [] if args.full else ["--quick"]
+    progress = ["--no-progress"] if args.no_progress else []
+    codes = []
+    for name in ("static", "sim"):
+        sub = build_parser().parse_args(
+            ["bench", name, *size, "--out", str(args.out / name), *progress]
+        )
+        print(f"== esovg-drive bench {name} {' '.join(size)} -> {args.out / name}", flush=True)
+        codes.append(_run_static(sub) if name == "static" else _run_sim(sub))
+    return max(codes)
+
+
 def _run_episodes(args: argparse.Namespace) -> int:
     from esovg_drive.presets import PresetError, load_agent_preset, load_env_preset
     from esovg_drive.runner import run
@@ -161,12 +259,20 @@ def build_parser() -> argparse.ArgumentParser:
         "--out", type=Path, default=None, help="output folder (default results/<env>-<agent>)"
     )
     run_p.add_argument("--no-progress", action="store_true", help="hide the progress bar")
-    bench = sub.add_parser("bench", help="benchmarks (no subcommand: a quick run of each)")
+    bench = sub.add_parser(
+        "bench", help="benchmarks (no subcommand: a quick run of static and sim)"
+    )
     bench_sub = bench.add_subparsers(dest="bench_command")
     static = bench_sub.add_parser(
         "static", help="the paper's Tables 2-3 and Figures 4-5, with peers, on random fields"
     )
     _add_static_args(static)
+    _add_sim_parser(bench_sub)
+    bench.add_argument(
+        "--full",
+        action="store_true",
+        help="full sizes instead of the quick ones (static: minutes; sim: under half an hour)",
+    )
     bench.add_argument(
         "--out",
         type=Path,
@@ -186,11 +292,9 @@ def main(argv: Sequence[str] | None = None) -> int:
     if args.command == "bench":
         if args.bench_command == "static":
             return _run_static(args)
-        quick = build_parser().parse_args(
-            ["bench", "static", "--quick", "--out", str(args.out / "static")]
-            + (["--no-progress"] if args.no_progress else [])
-        )
-        return _run_static(quick)
+        if args.bench_command == "sim":
+            return _run_sim(args)
+        return _run_bench_all(args)
     parser.error(f"unknown command {args.command!r}")
     return 2
 
