@@ -711,10 +711,13 @@ def _plots(
                     con.extend(s["obstacles_considered"] for s in ep)
         if tot:
             top_total = max(top_total, max(tot))
-            ax.scatter(tot, con, s=6, alpha=0.25, color=f"C{k}", label=name, edgecolors="none")
+            # Counts are integers: a fixed jitter of +-0.2 shows how many steps share a point.
+            jitter = np.random.default_rng(k).uniform(-0.2, 0.2, size=(2, len(tot)))
+            ax.scatter(np.add(tot, jitter[0]), np.add(con, jitter[1]), s=6, alpha=0.25,
+                       color=f"C{k}", label=name, edgecolors="none")  # fmt: skip
     ax.plot([0, top_total], [0, top_total], "k--", lw=1, label="y = x (VG)")
-    ax.set_xlabel("obstacles in the window (total)")
-    ax.set_ylabel("obstacles ESOVG considered")
+    ax.set_xlabel("obstacles in the window (total, jittered)")
+    ax.set_ylabel("obstacles ESOVG considered (jittered)")
     ax.set_title("Obstacles considered versus total, per step")
     ax.grid(alpha=0.3)
     ax.legend(markerscale=3)
