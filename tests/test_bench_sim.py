@@ -111,6 +111,7 @@ def test_run_sim_writes_every_file(tiny_run: tuple[SimSettings, SimReport, Path]
         assert key in header
     assert {"gymnasium", "highway-env"} <= set(header["packages"])
     assert header["workers"] == 1 and header["seeds"] == [0]
+    assert header["duration_s"] >= 0 and "load_average_start" in header
     assert header["settings"]["max_steps"] == settings.max_steps
 
     table = report.table_path.read_text()

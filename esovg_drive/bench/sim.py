@@ -26,6 +26,7 @@ from __future__ import annotations
 import csv
 import inspect
 import math
+import os
 import statistics
 import time
 from collections import defaultdict
@@ -619,10 +620,14 @@ def _plots(
     settings: SimSettings,
     out: Path,
 ) -> tuple[Path, ...]:
-    import matplotlib
+    # Figures without pyplot render with Agg and leave the global backend alone (a notebook
+    # calling run_sim keeps its inline backend).
+    from matplotlib import ticker
+    from matplotlib.figure import Figure
 
-    matplotlib.use("Agg")
-    import matplotlib.pyplot as plt
+    def plain_log_ticks(axis: Any) -> None:  # 2, 5, 10, 20 rather than 2x10^0
+        axis.set_major_formatter(ticker.LogFormatter())
+        axis.set_minor_formatter(ticker.LogFormatter())
 
     h0 = float(settings.horizons_m[0])
     by = {r["config"]: r for r in pooled}
@@ -631,7 +636,8 @@ def _plots(
     esovg_planners = [p for p in planners if p != "vg"]
 
     # Latency versus vehicles: ESOVG (each rho) and VG side by side, p50 and p99.
-    fig, axes = plt.subplots(1, 2, figsize=(10, 4), sharey=True)
+    fig = Figure(figsize=(10, 4))
+    axes = fig.subplots(1, 2, sharey=True)
     panels = [(axes[0], esovg_planners, "ESOVG"), (axes[1], ["vg"] if settings.vg else [], "VG")]
     for ax, names, title in panels:
         env_line: dict[int, list[float]] = defaultdict(list)
@@ -661,6 +667,7 @@ def _plots(
                 label="env.step p50",
             )
         ax.set_yscale("log")
+        plain_log_ticks(ax.yaxis)
         ax.set_xlabel(f"vehicles ({settings.density_env})")
         ax.set_title(f"{title}, horizon {h0:g} m")
         ax.grid(alpha=0.3, which="both")
@@ -669,10 +676,10 @@ def _plots(
     fig.tight_layout()
     p1 = out / "latency_vs_vehicles.png"
     fig.savefig(p1, dpi=120)
-    plt.close(fig)
 
     # CDF of per-step plan_ms per planner, in the densest variant.
-    fig, ax = plt.subplots(figsize=(6, 4))
+    fig = Figure(figsize=(6, 4))
+    ax = fig.subplots()
     if density:
         top = max(c.vehicles or 0 for c in density)
         chosen = [c for c in density if c.vehicles == top]
@@ -688,6 +695,7 @@ def _plots(
                 values, np.arange(1, values.size + 1) / values.size, where="post", label=c.planner
             )
     ax.set_xscale("log")
+    plain_log_ticks(ax.xaxis)
     ax.set_xlabel("per-step planning time (ms, log scale)")
     ax.set_ylabel("fraction of steps")
     ax.set_title(f"Planning time distribution ({where}, horizon {h0:g} m)")
@@ -696,10 +704,10 @@ def _plots(
     fig.tight_layout()
     p2 = out / "latency_cdf.png"
     fig.savefig(p2, dpi=120)
-    plt.close(fig)
 
     # Obstacles considered versus total per step, ESOVG at each rho, all env variants.
-    fig, ax = plt.subplots(figsize=(5.5, 5))
+    fig = Figure(figsize=(5.5, 5))
+    ax = fig.subplots()
     top_total = 1.0
     for k, name in enumerate(esovg_planners):
         tot: list[float] = []
@@ -724,7 +732,6 @@ def _plots(
     fig.tight_layout()
     p3 = out / "considered_vs_total.png"
     fig.savefig(p3, dpi=120)
-    plt.close(fig)
     return p1, p2, p3
 
 
@@ -750,6 +757,14 @@ class SimReport:
     duration_s: float
 
 
+def _load() -> list[float] | None:
+    """The 1, 5 and 15 minute load averages (other processes skew the latencies), if known."""
+    try:
+        return [round(x, 2) for x in os.getloadavg()]
+    except (AttributeError, OSError):
+        return None
+
+
 def run_sim(settings: SimSettings, out: Path, progress: bool = True) -> SimReport:
     """Run every configuration into ``out/runs/<config>``, then write the tables and plots."""
     from esovg_drive.runner import run
@@ -764,7 +779,7 @@ def run_sim(settings: SimSettings, out: Path, progress: bool = True) -> SimRepor
         "configurations": [c.name for c in configs],
     }
     header = machine_header(record, extra_packages=("gymnasium", "highway-env"))
-    header.update(seeds=list(settings.seeds), workers=settings.workers)
+    header.update(seeds=list(settings.seeds), workers=settings.workers, load_average_start=_load())
     write_json_atomic(header_path, header)
     steps: dict[str, dict[int, list[dict[str, float]]]] = {}
     episodes: dict[str, dict[int, dict[str, str]]] = {}
@@ -809,6 +824,8 @@ def run_sim(settings: SimSettings, out: Path, progress: bool = True) -> SimRepor
     mismatches = sum(1 for ch in checks if not ch.matches)
     failed = sum(int(r["failed"]) for r in pooled)
     duration = time.perf_counter() - start
+    header.update(load_average_end=_load(), duration_s=round(duration, 1))
+    write_json_atomic(header_path, header)
     table = markdown_tables(pooled, checks, settings)
     summary = table + f"\nEpisodes failed: {failed}. Duration: {duration:.0f} s.\n"
     table_path = out / "sim.md"
