@@ -131,10 +131,16 @@ class SimSettings:
                 raise ValueError(f"{field_name}: {exc}") from None
         if not all(_is_number(r) and 0.0 < r < 90.0 for r in self.rhos_deg):
             raise ValueError(f"rhos_deg: opening angles must lie in (0, 90), got {self.rhos_deg}")
+        if len(set(self.rhos_deg)) != len(self.rhos_deg):
+            raise ValueError(f"rhos_deg: angles repeat, got {self.rhos_deg}")
+        if not isinstance(self.vg, bool):
+            raise ValueError(f"vg: expected True or False, got {self.vg!r}")
         if not self.rhos_deg and not self.vg:
             raise ValueError("rhos_deg: no planner to run (no opening angle and vg is False)")
         if not self.horizons_m or not all(_is_number(h) and h > 0 for h in self.horizons_m):
             raise ValueError(f"horizons_m: need positive distances, got {self.horizons_m}")
+        if len(set(self.horizons_m)) != len(self.horizons_m):
+            raise ValueError(f"horizons_m: distances repeat, got {self.horizons_m}")
         for name in ("n_seeds", "max_steps", "workers"):
             value = getattr(self, name)
             if isinstance(value, bool) or not isinstance(value, int) or value < 1:
