@@ -271,13 +271,13 @@ def build_parser() -> argparse.ArgumentParser:
     bench.add_argument(
         "--full",
         action="store_true",
-        help="full sizes instead of the quick ones (static: minutes; sim: under half an hour)",
+        help="full sizes instead of the quick ones (static: minutes; sim: 15-35 min on 2 cores)",
     )
     bench.add_argument(
         "--out",
         type=Path,
         default=Path("results/bench"),
-        help="output folder of the quick run (default results/bench)",
+        help="output folder; static/ and sim/ are written inside it (default results/bench)",
     )
     bench.add_argument("--no-progress", action="store_true", help="hide the progress bar")
     return parser
