@@ -490,7 +490,7 @@ def curve_speed_limit(
     --------
     >>> import numpy as np
     >>> arc = [[20 * np.sin(t), 20 - 20 * np.cos(t)] for t in np.linspace(0, 1, 5)]
-    >>> round(curve_speed_limit(arc, 5.0, 3.0), 3)  # radius 20 m: sqrt(5 * 20)
+    >>> round(curve_speed_limit(arc, 5.0, 0.0), 3)  # radius 20 m, no braking room: sqrt(5 * 20)
     10.0
     """
     path = _as_path(points)
