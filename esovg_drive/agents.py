@@ -288,9 +288,12 @@ class PlanningAgent:
         hit = np.flatnonzero(overlap.any(axis=0))
         if len(hit) == 0:
             return math.inf, 0.0
-        gap = float(arc[hit[0]]) - 0.5 * float(ego.length[0])
+        # How far the ego's centre may travel along the path before the boxes overlap (the
+        # last sampled position that is still clear), like the leader's gap.
+        first = int(hit[0])
+        gap = float(arc[first - 1]) if first > 0 else 0.0
         stopping = max(speed, 0.0) ** 2 / (2.0 * self.speed.max_decel_mps2)
-        if gap <= stopping:
+        if speed > 0.5 and gap < stopping:
             return math.inf, 0.0  # too late to stop before it: go on
         return gap, max(speed, 0.0)
 
@@ -374,6 +377,8 @@ class PlanningAgent:
                 hits = np.flatnonzero(shapely.intersects(line, array))
                 if len(hits):
                     met = shapely.get_coordinates(shapely.intersection(line, array[hits]))
+                    if len(met) == 0:
+                        met = np.asarray(line.coords)[:1]  # touching by rounding: blocked
                     free = float(shapely.line_locate_point(line, shapely.points(met)).min()) - 1.0
                     if free < h_min:
                         continue

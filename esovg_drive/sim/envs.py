@@ -49,6 +49,7 @@ import shapely
 from highway_env.envs.highway_env import HighwayEnv
 from highway_env.envs.merge_env import MergeEnv
 from highway_env.envs.roundabout_env import RoundaboutEnv
+from highway_env.vehicle.controller import ControlledVehicle
 from shapely.geometry import MultiPolygon, Polygon
 
 from esovg_drive.cspace import Boxes
@@ -158,20 +159,20 @@ class _ReplanningMixin:
         """``(M, T, 3)`` predicted ``x, y, heading`` of ``planning_scene().others[indices]``
         at ``times_s`` from now (world frame, m, rad).
 
-        Vehicles that follow lanes keep their speed along their route (highway-env's
-        ``predict_trajectory_constant_speed``, which follows curved lanes); other vehicles
-        keep their velocity; static objects stay where they are.
+        Vehicles that follow lanes (highway-env's ``ControlledVehicle``, IDM vehicles
+        included) keep their speed along their route (its ``predict_trajectory_constant_speed``,
+        which follows curved lanes); other vehicles keep their velocity; static objects stay
+        where they are.
         """
         others = [v for v in self.road.vehicles if v is not self.vehicle] + list(self.road.objects)
         times = np.asarray(times_s, dtype=float)
         out = np.zeros((len(indices), len(times), 3))
         for row, k in enumerate(np.asarray(indices, dtype=int).tolist()):
             o = others[k]
-            predict = getattr(o, "predict_trajectory_constant_speed", None)
             lane = getattr(o, "lane", None)
-            if predict is not None and lane is not None:
+            if isinstance(o, ControlledVehicle) and lane is not None:
                 try:
-                    positions, headings = predict(times)
+                    positions, headings = o.predict_trajectory_constant_speed(times)
                 except (IndexError, KeyError):
                     # highway-env 1.12 can pick a lane id the next road lacks: follow the
                     # current lane (its geometry continues past its end) instead.
