@@ -51,7 +51,7 @@ from esovg_drive.control import (
     pure_pursuit,
 )
 from esovg_drive.cspace import Boxes, boxes_overlap, cspace_polygons
-from esovg_drive.planner import PlanResult, PreparedObstacles, prepare
+from esovg_drive.planner import PlanResult, PlanTimings, PreparedObstacles, prepare
 from esovg_drive.presets import AgentPreset, ControllerSettings, PlannerSettings
 
 #: Distance beyond the planning horizon within which other vehicles are kept, m.
@@ -424,12 +424,12 @@ class PlanningAgent:
             bound = self._cost(float(np.hypot(*(target.point - start))), target)
             if best is not None and best[0] <= bound:
                 continue  # no path to this target can beat the best one found
-            result, prepare_s = self._plan_to(start, target.point, polygons, region, full)
+            result, prepare_s, tried = self._plan_to(start, target.point, polygons, region, full)
             phases[0] += prepare_s
             n_plans += 1
             last_result = result
-            tm = result.timings
-            phases[1:] += (tm.filter_s, tm.graph_s, tm.search_s, tm.validate_s)
+            for tm in tried:
+                phases[1:] += (tm.filter_s, tm.graph_s, tm.search_s, tm.validate_s)
             if result.found:
                 cost = self._cost(result.length, target)
                 if best is None or cost < best[0]:
@@ -546,9 +546,9 @@ class PlanningAgent:
         polygons: list[Polygon],
         region: Any,
         full: list[PreparedObstacles],
-    ) -> tuple[PlanResult, float]:
-        """The exact shortest path from ``start`` to ``goal``, and the seconds spent
-        preparing obstacles for it.
+    ) -> tuple[PlanResult, float, list[PlanTimings]]:
+        """The exact shortest path from ``start`` to ``goal``, the seconds spent preparing
+        obstacles for it, and the timings of every plan made for it.
 
         A region with many vertices (a roundabout's circles) makes every plan slow, since
         its vertices are graph nodes whatever the equilateral space. It is first clipped to
@@ -565,6 +565,7 @@ class PlanningAgent:
             "rho_step": self.planner.rho_step_deg,
         }
         spent = 0.0
+        tried: list[PlanTimings] = []
         if region is not None and shapely.get_num_coordinates(region) > CLIP_MIN_VERTICES:
             bound = CLIP_DETOUR * float(np.hypot(*(goal - start))) + CLIP_SLACK_M
             clipped = region.intersection(_ellipse_polygon(start, goal, bound))
@@ -572,12 +573,15 @@ class PlanningAgent:
                 small = prepare(polygons, clipped, check=False)
                 spent += small.prepare_s
                 result = small.plan(start, goal, **kwargs)
+                tried.append(result.timings)
                 if result.found and result.length <= bound:
-                    return result, spent
+                    return result, spent, tried
         if not full:
             full.append(prepare(polygons, region, check=False))  # valid by construction
             spent += full[0].prepare_s
-        return full[0].plan(start, goal, **kwargs), spent
+        result = full[0].plan(start, goal, **kwargs)
+        tried.append(result.timings)
+        return result, spent, tried
 
     def _speed_params(self, u: Any, speed: float) -> SpeedParams:
         """IDM settings with the desired speed held to what the lane's curves ahead allow

@@ -4,7 +4,8 @@ Every backend plays an episode the same way, with an :class:`EpisodeWorker` that
 env and the agent once and resets them per episode (the env is rebuilt after an episode that
 raises), so the rows of an episode do not depend on where it ran, only on its seed.
 
-* ``serial``: this process, one episode after another (no guard against hangs or crashes);
+* in this process (``local`` with one worker and no time limit): one episode after another,
+  with no guard against hangs or crashes;
 * ``local``: a pebble process pool; an episode past its time limit or whose worker dies is a
   failed row, and pebble starts a replacement worker;
 * ``ray``: one Ray task per episode, scheduled by Ray on a local instance or a cluster.
@@ -56,8 +57,9 @@ class EpisodeJob:
     """Used by the Ray backend, whose tasks enforce their own time limit."""
 
 
-class EpisodeTimeout(Exception):
-    """An episode that ran past its time limit."""
+class EpisodeTimeout(BaseException):
+    """An episode that ran past its time limit (a ``BaseException``, so that a broad
+    ``except Exception`` in env, agent or observer code cannot swallow the alarm)."""
 
 
 def timeout_message(episode: int, timeout_s: float) -> str:

@@ -489,6 +489,11 @@ def run(
         _check_resumable(record_path, settings)
         kept_rows, kept_steps = _recover(out)
     done = {int(row["episode"]) for row in kept_rows}
+    if done and max(done) >= episodes:
+        raise ResumeError(
+            f"--episodes: {out} already holds episode {max(done)}, so --resume needs "
+            f"--episodes {max(done) + 1} or more (got {episodes})"
+        )
     todo = [i for i in range(episodes) if i not in done]
     settings["n_resumed"] = len(done)
     write_json_atomic(

@@ -19,6 +19,7 @@ module) stays free of them.
 
 from __future__ import annotations
 
+import contextlib
 import math
 import shutil
 import subprocess
@@ -554,7 +555,7 @@ class GifWriter:
         im = image.quantize(palette=self._palette, dither=Image.Dither.NONE)
         if self._fp is None:
             self.path.parent.mkdir(parents=True, exist_ok=True)
-            self._fp = self.path.open("wb")
+            self._fp = self._partial.open("wb")
             self._size = image.size
             header, _ = GifImagePlugin.getheader(im, info={"loop": 0, "duration": self.delay_ms})
             for chunk in header:
@@ -563,11 +564,18 @@ class GifWriter:
             self._fp.write(chunk)
         self.n_frames += 1
 
+    @property
+    def _partial(self) -> Path:
+        return self.path.with_name(self.path.name + ".part")
+
     def close(self) -> None:
+        """Write the trailer and move the file into place (a killed writer leaves only a
+        ``.part`` file, never a truncated GIF under the final name)."""
         if self._fp is not None:
             self._fp.write(b";")
             self._fp.close()
             self._fp = None
+            self._partial.replace(self.path)
 
 
 def find_ffmpeg() -> str | None:
@@ -645,13 +653,17 @@ class Mp4Writer:
             return
         proc, self._proc = self._proc, None
         assert proc.stdin is not None
-        proc.stdin.close()
-        code = proc.wait()
         log = b""
-        if self._log is not None:
-            self._log.seek(0)
-            log = self._log.read()
-            self._log.close()
+        try:
+            with contextlib.suppress(BrokenPipeError):  # ffmpeg died: its code says why
+                proc.stdin.close()
+            code = proc.wait()
+        finally:
+            if self._log is not None:
+                self._log.seek(0)
+                log = self._log.read()
+                self._log.close()
+                self._log = None
         if code != 0:
             raise VizError(f"ffmpeg failed ({code}) writing {self.path}: {log.decode()[-500:]}")
 

@@ -2,6 +2,8 @@
 
 from __future__ import annotations
 
+import math
+
 import gymnasium as gym
 import numpy as np
 import pytest
@@ -11,7 +13,7 @@ from highway_env.vehicle.kinematics import Vehicle
 from shapely.geometry import LineString, Point
 
 import esovg_drive  # noqa: F401  (registers the ids)
-from esovg_drive.agents import IdmAgent, PlanningAgent, make_agent
+from esovg_drive.agents import CLIP_MIN_VERTICES, IdmAgent, PlanningAgent, make_agent
 from esovg_drive.presets import load_agent_preset
 from esovg_drive.sim import ENV_IDS
 
@@ -333,7 +335,7 @@ def test_roundabout_plans_in_the_clipped_region_equal_plans_in_the_whole_region(
     agent = planning_agent("esovg")
     env.reset(seed=2)
     agent.reset(env)
-    compared = 0
+    compared = clipped = 0
     for _ in range(45):
         action = agent.act(env)
         report = agent.last
@@ -343,8 +345,11 @@ def test_roundabout_plans_in_the_clipped_region_equal_plans_in_the_whole_region(
             assert result.found
             assert report.path_length_m == pytest.approx(result.length, abs=1e-9)
             compared += 1
+            # steps where the agent plans in the clipped region first
+            clipped += shapely.get_num_coordinates(report.region) > CLIP_MIN_VERTICES
         env.step(action)
     assert compared > 10
+    assert clipped > 10
     env.close()
 
 
@@ -366,3 +371,53 @@ def test_forecast_follows_curved_lanes() -> None:
     assert np.all(moved[fast] <= speed[fast] * 1.0 + 1e-6)
     assert np.all(moved[fast] >= 0.8 * speed[fast])
     env.close()
+
+
+class _CrossingEnv:
+    """A stand-in for the env's ``forecast``: one car crossing the ego's way (+x) at x = d,
+    driving +y at 3 m/s from y = -6 m."""
+
+    def __init__(self, d: float) -> None:
+        self.d = d
+
+    def forecast(self, indices, times):
+        times = np.asarray(times, dtype=float)
+        out = np.zeros((len(indices), len(times), 3))
+        out[:, :, 0] = self.d
+        out[:, :, 1] = -6.0 + 3.0 * times
+        out[:, :, 2] = np.pi / 2
+        return out
+
+
+def _boxes(rows):
+    from esovg_drive.cspace import Boxes
+
+    a = np.asarray(rows, dtype=float)
+    return Boxes(a[:, :2], a[:, 2], a[:, 3], a[:, 4], a[:, 5])
+
+
+@pytest.mark.parametrize("d", [4.0, 6.0, 10.0])
+def test_a_standing_ego_yields_to_a_car_crossing_just_ahead(d: float) -> None:
+    agent = planning_agent("esovg")
+    ego = _boxes([(0.0, 0.0, 0.0, 5.0, 2.0, 0.0)])
+    other = _boxes([(d, -6.0, np.pi / 2, 5.0, 2.0, 3.0)])
+    path = np.array([[0.0, 0.0], [60.0, 0.0]])
+    gap, closing = agent._crossing(_CrossingEnv(d), path, ego, other, np.array([0]), 0.0)
+    assert math.isfinite(gap)
+    # the ego's centre may travel at most until its box (grown by the margin) meets the car's
+    assert 0.0 <= gap < d - 1.0 - 0.3
+    assert closing == 0.0
+
+
+def test_crossing_ignores_a_car_that_has_passed_and_one_driving_alongside() -> None:
+    agent = planning_agent("esovg")
+    ego = _boxes([(0.0, 0.0, 0.0, 5.0, 2.0, 20.0)])
+    path = np.array([[0.0, 0.0], [60.0, 0.0]])
+    passed = _boxes([(30.0, 20.0, np.pi / 2, 5.0, 2.0, 3.0)])  # well past the ego's way
+    env = _CrossingEnv(30.0)
+    env.forecast = lambda idx, t: np.stack(  # type: ignore[method-assign]
+        [np.full(len(t), 30.0), 20.0 + 3.0 * np.asarray(t), np.full(len(t), np.pi / 2)], -1
+    )[None]
+    assert agent._crossing(env, path, ego, passed, np.array([0]), 20.0) == (math.inf, 0.0)
+    alongside = _boxes([(0.0, 4.0, 0.0, 5.0, 2.0, 20.0)])  # parallel: not crossing
+    assert agent._crossing(env, path, ego, alongside, np.array([0]), 20.0) == (math.inf, 0.0)

@@ -181,6 +181,21 @@ def test_resume_refuses_other_settings_naming_them(
     assert (out / "episodes.csv").read_text() == before
 
 
+def test_resume_refuses_fewer_episodes_than_the_folder_holds(
+    serial_run: Path, tmp_path: Path, capsys
+) -> None:
+    out = tmp_path / "out"
+    shutil.copytree(serial_run, out)
+    before = (out / "episodes.csv").read_text()
+    code = run_cli(out, "--episodes", str(EPISODES - 1), "--max-steps", str(MAX_STEPS),
+                   "--seed", str(SEED), "--resume", "--workers", "1")  # fmt: skip
+    assert code == 2
+    err = capsys.readouterr().err
+    assert "--episodes" in err
+    assert f"--episodes {EPISODES} or more" in err
+    assert (out / "episodes.csv").read_text() == before
+
+
 # --- ray ----------------------------------------------------------------------------------------
 
 

@@ -25,7 +25,6 @@ a latency sweep must not share its cores with its own other episodes.
 from __future__ import annotations
 
 import csv
-import inspect
 import math
 import os
 import statistics
@@ -150,11 +149,6 @@ class SimSettings:
             raise ValueError(f"first_seed: expected an integer, got {self.first_seed!r}")
         if not _is_number(self.position_tol_m) or not self.position_tol_m >= 0:
             raise ValueError(f"position_tol_m: must be >= 0, got {self.position_tol_m!r}")
-        if self.workers != 1 and not _run_takes("workers"):
-            raise ValueError(
-                f"workers: esovg_drive.runner.run() runs one episode at a time in this "
-                f"version, got {self.workers}"
-            )
         for name in ("esovg_agent", "vg_agent"):
             try:
                 load_agent_preset(getattr(self, name))
@@ -183,12 +177,6 @@ class SimSettings:
 
 def _is_number(x: Any) -> bool:
     return not isinstance(x, bool) and isinstance(x, int | float) and math.isfinite(x)
-
-
-def _run_takes(name: str) -> bool:
-    from esovg_drive.runner import run
-
-    return name in inspect.signature(run).parameters
 
 
 # ---------------------------------------------------------------------------------------------

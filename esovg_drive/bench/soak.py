@@ -120,13 +120,11 @@ def _drift(episodes: np.ndarray, values: np.ndarray, warmup: float) -> float:
 
 
 def _plot(rows: list[dict[str, Any]], path: Path, title: str) -> None:
-    import matplotlib
-
-    matplotlib.use("Agg")
-    import matplotlib.pyplot as plt
+    from matplotlib.figure import Figure  # no pyplot: headless, the caller's backend kept
 
     x = [r["episode"] for r in rows]
-    fig, ax = plt.subplots(figsize=(7, 4), dpi=120)
+    fig = Figure(figsize=(7, 4), dpi=120)
+    ax = fig.subplots()
     ax.plot(x, [r["parent_rss_mb"] for r in rows], label="parent")
     ax.plot(x, [r["max_worker_rss_mb"] for r in rows], label="largest worker")
     ax.plot(x, [r["workers_rss_mb"] for r in rows], label="all workers (sum)")
@@ -138,7 +136,6 @@ def _plot(rows: list[dict[str, Any]], path: Path, title: str) -> None:
     ax.legend()
     fig.tight_layout()
     fig.savefig(path)
-    plt.close(fig)
 
 
 def run_soak(
