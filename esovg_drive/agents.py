@@ -169,6 +169,7 @@ class PlanningAgent:
 
     @classmethod
     def from_preset(cls, preset: AgentPreset) -> PlanningAgent:
+        """The agent an agent preset describes (its planner and controller settings)."""
         return cls(preset.planner, preset.controller, name=preset.name)
 
     def reset(self, env: Any) -> None:
@@ -655,6 +656,7 @@ class IdmAgent:
 
     @classmethod
     def from_preset(cls, preset: AgentPreset) -> IdmAgent:
+        """The baseline with an agent preset's controller settings."""
         return cls(preset.controller, name=preset.name)
 
     def reset(self, env: Any) -> None:

@@ -138,6 +138,7 @@ class EpisodeWorker:
             return failed_result(episode, seed, exception_message(exc), trace)
 
     def close(self) -> None:
+        """Close the worker's env (the agent holds nothing to release)."""
         if self._env is not None:
             self._env.close()
             self._env = None

@@ -547,6 +547,7 @@ class GifWriter:
         self._size: tuple[int, int] | None = None
 
     def write(self, frame: np.ndarray) -> None:
+        """Append one ``(H, W, 3)`` uint8 RGB frame (resized to the first frame's size)."""
         from PIL import GifImagePlugin, Image
 
         image = Image.fromarray(np.ascontiguousarray(frame[..., :3]), "RGB")
@@ -612,6 +613,7 @@ class Mp4Writer:
         self._size: tuple[int, int] | None = None
 
     def write(self, frame: np.ndarray) -> None:
+        """Pipe one ``(H, W, 3)`` uint8 RGB frame to ffmpeg (all frames share one size)."""
         frame = np.ascontiguousarray(frame[..., :3], dtype=np.uint8)
         h, w = frame.shape[:2]
         if self._proc is None:
@@ -649,6 +651,7 @@ class Mp4Writer:
         self.n_frames += 1
 
     def close(self) -> None:
+        """Finish the file; raises ``VizError`` with ffmpeg's log when it failed."""
         if self._proc is None:
             return
         proc, self._proc = self._proc, None
@@ -752,6 +755,7 @@ class Recording:
         return self.video_dir / f"episode_{episode:03d}.{self.video_format}"
 
     def __call__(self, out: Path, episode: int) -> RecordingObserver:
+        """The observer of ``episode`` of a run writing into ``out``."""
         return RecordingObserver(self, Path(out), episode)
 
 
