@@ -108,6 +108,17 @@ class StepReport:
     """Where the plan started (the ego's centre, or just outside a polygon covering it)."""
 
 
+def _just_past(point: np.ndarray, geometry: Any, step_m: float = 0.05) -> np.ndarray | None:
+    """The point of ``geometry`` nearest to ``point``, moved ``step_m`` further in the same
+    direction (world frame, m); ``None`` when ``point`` lies on ``geometry`` already."""
+    nearest = shapely.get_coordinates(shapely.shortest_line(geometry, shapely.points(point)))[0]
+    direction = nearest - point
+    norm = float(np.hypot(*direction))
+    if norm == 0:
+        return None
+    return nearest + direction / norm * step_m
+
+
 def _ellipse_polygon(focus_a: np.ndarray, focus_b: np.ndarray, string_m: float) -> Polygon:
     """A polygon that contains the ellipse ``{p : |p - a| + |p - b| <= string_m}``.
 
@@ -309,14 +320,9 @@ class PlanningAgent:
         """
         if region is None or shapely.intersects_xy(region, centre[0], centre[1]):
             return centre
-        point = shapely.points(centre)
-        nearest = shapely.get_coordinates(shapely.shortest_line(region, point))[0]
-        inward = nearest - centre
-        norm = float(np.hypot(*inward))
-        if norm > 0:
-            moved = nearest + inward / norm * 0.05
-            if shapely.intersects_xy(region, moved[0], moved[1]):
-                return moved
+        moved = _just_past(centre, region)
+        if moved is not None and shapely.intersects_xy(region, moved[0], moved[1]):
+            return moved
         return centre
 
     @staticmethod
@@ -336,15 +342,8 @@ class PlanningAgent:
         inside = shapely.contains_xy(array, centre[0], centre[1])
         if not inside.any():
             return centre, polygons, 0
-        blob = shapely.union_all(array[inside])
-        point = shapely.Point(centre)
-        nearest = np.asarray(
-            shapely.get_coordinates(shapely.shortest_line(blob.boundary, point))[0]
-        )
-        away = nearest - centre
-        norm = float(np.hypot(*away))
-        if norm > 0:
-            start = nearest + away / norm * 0.05
+        start = _just_past(centre, shapely.union_all(array[inside]).boundary)
+        if start is not None:
             free = not shapely.contains_xy(array, start[0], start[1]).any()
             if free and (region is None or shapely.intersects_xy(region, start[0], start[1])):
                 return start, polygons, 0

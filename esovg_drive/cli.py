@@ -25,6 +25,12 @@ def _float_list(text: str) -> tuple[float, ...]:
         raise argparse.ArgumentTypeError(f"expected comma-separated numbers, got {text!r}") from exc
 
 
+def _add_output_args(p: argparse.ArgumentParser, default: Path) -> None:
+    """A benchmark's ``--out`` folder and ``--no-progress``."""
+    p.add_argument("--out", type=Path, default=default, help=f"output folder (default {default})")
+    p.add_argument("--no-progress", action="store_true", help="hide the progress bar")
+
+
 def _add_static_args(p: argparse.ArgumentParser) -> None:
     p.add_argument(
         "--quick",
@@ -58,13 +64,7 @@ def _add_static_args(p: argparse.ArgumentParser) -> None:
         action="store_true",
         help="skip pyvisgraph and extremitypathfinder even if installed",
     )
-    p.add_argument(
-        "--out",
-        type=Path,
-        default=Path("results/bench-static"),
-        help="output folder (default results/bench-static)",
-    )
-    p.add_argument("--no-progress", action="store_true", help="hide the progress bar")
+    _add_output_args(p, Path("results/bench-static"))
 
 
 def _run_static(args: argparse.Namespace) -> int:
@@ -333,13 +333,7 @@ def _add_sim_parser(bench_sub: argparse._SubParsersAction) -> None:
         help="worker processes (default 1: latencies are only comparable on an unloaded "
         "core; more workers finish sooner but measure under load)",
     )
-    p.add_argument(
-        "--out",
-        type=Path,
-        default=Path("results/bench-sim"),
-        help="output folder (default results/bench-sim)",
-    )
-    p.add_argument("--no-progress", action="store_true", help="hide the progress bar")
+    _add_output_args(p, Path("results/bench-sim"))
 
 
 def _run_sim(args: argparse.Namespace) -> int:
@@ -486,13 +480,7 @@ def _add_soak_args(bench_sub: argparse._SubParsersAction) -> None:
         default=10,
         help="episodes between RSS samples (default 10)",
     )
-    soak.add_argument(
-        "--out",
-        type=Path,
-        default=Path("results/bench-soak"),
-        help="output folder (default results/bench-soak)",
-    )
-    soak.add_argument("--no-progress", action="store_true", help="hide the progress bar")
+    _add_output_args(soak, Path("results/bench-soak"))
 
 
 def _run_soak(args: argparse.Namespace) -> int:

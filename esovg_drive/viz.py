@@ -260,33 +260,25 @@ def draw_planning_step(
         )
 
     considered = set(np.asarray(report.considered_indices, int).tolist())
-    labelled = {"c": False, "i": False}
+    labelled = {"considered": False, "ignored": False}
     for k, polygon in enumerate(report.polygons):
         px0, py0, px1, py1 = polygon.bounds
         if px1 < xmin or px0 > xmax or py1 < ymin or py0 > ymax:
             continue  # out of view (and out of the legend)
-        if k in considered:
-            label = None if labelled["c"] else "C-space polygon considered by ESOVG"
-            labelled["c"] = True
-            patch(
-                polygon,
-                facecolor=_rgb("considered", 0.75),
-                edgecolor=_rgb("considered_edge"),
-                lw=1.0,
-                zorder=3,
-                label=label,
-            )
-        else:
-            label = None if labelled["i"] else "C-space polygon ignored"
-            labelled["i"] = True
-            patch(
-                polygon,
-                facecolor=_rgb("ignored", 0.9),
-                edgecolor=_rgb("ignored_edge"),
-                lw=1.0,
-                zorder=3,
-                label=label,
-            )
+        kind, text = (
+            ("considered", "C-space polygon considered by ESOVG")
+            if k in considered
+            else ("ignored", "C-space polygon ignored")
+        )
+        patch(
+            polygon,
+            facecolor=_rgb(kind, 0.75 if kind == "considered" else 0.9),
+            edgecolor=_rgb(f"{kind}_edge"),
+            lw=1.0,
+            zorder=3,
+            label=None if labelled[kind] else text,
+        )
+        labelled[kind] = True
 
     if scene is not None:
         for boxes, colour, label in (

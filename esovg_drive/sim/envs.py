@@ -124,9 +124,13 @@ class _ReplanningMixin:
         return not bool(self._drivable.covers(shrunk))
 
     # -- what a planner needs ----------------------------------------------------------------
+    def _others(self) -> list[Any]:
+        """Every other vehicle, then every static object (the rows of the scene's ``others``)."""
+        return [v for v in self.road.vehicles if v is not self.vehicle] + list(self.road.objects)
+
     def planning_scene(self) -> PlanningScene:
         """The ego, every other vehicle and object, and the road, now."""
-        others = [v for v in self.road.vehicles if v is not self.vehicle] + list(self.road.objects)
+        others = self._others()
         if others:
             state = np.array(
                 [
@@ -164,7 +168,7 @@ class _ReplanningMixin:
         which follows curved lanes); other vehicles keep their velocity; static objects stay
         where they are.
         """
-        others = [v for v in self.road.vehicles if v is not self.vehicle] + list(self.road.objects)
+        others = self._others()
         times = np.asarray(times_s, dtype=float)
         out = np.zeros((len(indices), len(times), 3))
         for row, k in enumerate(np.asarray(indices, dtype=int).tolist()):
