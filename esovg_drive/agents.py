@@ -50,7 +50,15 @@ from esovg_drive.control import (
     no_reverse,
     pure_pursuit,
 )
-from esovg_drive.cspace import Boxes, boxes_overlap, cspace_polygons
+from esovg_drive.convex import (
+    HalfPlanes,
+    contains,
+    crosses_interior,
+    first_contact,
+    half_planes,
+    point_along,
+)
+from esovg_drive.cspace import Boxes, boxes_overlap, cspace_vertices, polygons_from_vertices
 from esovg_drive.planner import PlanResult, PlanTimings, PreparedObstacles, prepare
 from esovg_drive.presets import AgentPreset, ControllerSettings, PlannerSettings
 
@@ -73,6 +81,8 @@ CLIP_MIN_VERTICES = 60
 CLIP_DETOUR = 1.25
 CLIP_SLACK_M = 10.0
 ELLIPSE_SIDES = 24
+#: Candidate lanes for the target: the ego's, the one to its left and the one to its right.
+LANE_OFFSETS = (0, -1, 1)
 
 
 @dataclass(frozen=True)
@@ -223,10 +233,11 @@ class PlanningAgent:
 
     def _cspace(
         self, scene: Any
-    ) -> tuple[list[Polygon], list[Polygon], Boxes, np.ndarray]:
-        """Swept C-space polygons for planning (the present one where the swept one covers
-        the ego's centre), present ones for the leader, the boxes they come from and
-        their indices in ``scene.others``."""
+    ) -> tuple[list[Polygon], HalfPlanes, HalfPlanes, Boxes, np.ndarray]:
+        """C-space obstacles of the vehicles near the ego: the swept ones for planning (the
+        present one where the swept one covers the ego's centre) as polygons and as
+        half-planes, the present ones as half-planes (for the leader), the boxes they come
+        from and their indices in ``scene.others``."""
         ego = scene.ego
         others = scene.others
         centre = ego.center[0]
@@ -235,16 +246,29 @@ class PlanningAgent:
         nearby = others.subset(index)
         margin = self.planner.safety_margin_m
         footprint = self.planner.footprint
-        present = cspace_polygons(nearby, ego, margin, 0.0, footprint)
-        if not present:
-            return [], [], nearby, index
+        # Closed-form rings of the aligned footprint are simple by construction.
+        check = footprint != "aligned"
+        present = cspace_vertices(nearby, ego, margin, 0.0, footprint)
+        now = half_planes(present)
         horizon = self.planner.prediction_horizon_s
-        if horizon <= 0:
-            return list(present), present, nearby, index
-        swept = cspace_polygons(nearby, ego, margin, horizon, footprint)
-        covers = shapely.contains_xy(np.asarray(swept, dtype=object), centre[0], centre[1])
-        planning = [q if c else p for p, q, c in zip(swept, present, covers.tolist(), strict=True)]
-        return planning, present, nearby, index
+        if len(nearby) == 0 or horizon <= 0:
+            return polygons_from_vertices(present, check), now, now, nearby, index
+        swept = cspace_vertices(nearby, ego, margin, horizon, footprint)
+        planes = half_planes(swept)
+        covers = np.flatnonzero(contains(planes, centre)[:, 0])
+        polygons = polygons_from_vertices(swept, check)
+        if len(covers):
+            back = polygons_from_vertices(present[covers], check)
+            for k, polygon in zip(covers.tolist(), back, strict=True):
+                polygons[k] = polygon
+            # Pad the present rings to the swept ones' vertex count (repeated vertices).
+            rings = present[covers]
+            pad = np.repeat(rings[:, -1:], swept.shape[1] - present.shape[1], axis=1)
+            fallback = half_planes(np.concatenate([rings, pad], axis=1))
+            normal, offset = planes.normal.copy(), planes.offset.copy()
+            normal[covers], offset[covers] = fallback.normal, fallback.offset
+            planes = HalfPlanes(normal, offset)
+        return polygons, planes, now, nearby, index
 
     def _crossing(
         self,
@@ -327,76 +351,61 @@ class PlanningAgent:
 
     @staticmethod
     def _escape(
-        centre: np.ndarray, polygons: list[Polygon], region: Any
-    ) -> tuple[np.ndarray, list[Polygon], int]:
+        centre: np.ndarray, polygons: list[Polygon], planes: HalfPlanes, region: Any
+    ) -> tuple[np.ndarray, list[Polygon], HalfPlanes, int]:
         """Where to plan from when C-space polygons cover the ego's centre already.
 
         The start moves to the nearest point just outside the covering polygons (the
         path then begins by leaving them); if that point is not free either, the covering
-        polygons are dropped. Returns the start, the polygons to plan among, and how many
-        were dropped.
+        polygons are dropped. Returns the start, the polygons to plan among (and their
+        half-planes), and how many were dropped.
         """
         if not polygons:
-            return centre, polygons, 0
-        array = np.asarray(polygons, dtype=object)
-        inside = shapely.contains_xy(array, centre[0], centre[1])
+            return centre, polygons, planes, 0
+        inside = contains(planes, centre)[:, 0]
         if not inside.any():
-            return centre, polygons, 0
+            return centre, polygons, planes, 0
+        array = np.asarray(polygons, dtype=object)
         start = _just_past(centre, shapely.union_all(array[inside]).boundary)
         if start is not None:
-            free = not shapely.contains_xy(array, start[0], start[1]).any()
+            free = not contains(planes, start).any()
             if free and (region is None or shapely.intersects_xy(region, start[0], start[1])):
-                return start, polygons, 0
+                return start, polygons, planes, 0
         kept = [p for p, k in zip(polygons, inside.tolist(), strict=True) if not k]
-        return centre, kept, int(inside.sum())
+        return centre, kept, planes.subset(~inside), int(inside.sum())
 
-    def _free_target(
-        self, env: Any, centre: np.ndarray, polygons: list[Polygon], region: Any
-    ) -> list[Any]:
-        """Candidate targets, one per lane: the ego's lane first, then left, then right.
+    def _lane_target(
+        self, u: Any, far: Any, ahead: np.ndarray | None, planes: HalfPlanes, region: Any
+    ) -> Any | None:
+        """The target in one lane, or ``None`` when the lane is no candidate.
 
-        A lane's target is its centre ``horizon_m`` ahead, pulled back to 1 m short of the
-        first C-space polygon on the lane's centre line from abreast of the ego to it, so
-        that a target never lies beyond a vehicle in its lane. A lane whose free stretch is
-        shorter than ``min_horizon_m`` is no candidate.
+        It is the lane's centre ``horizon_m`` ahead (``far``), pulled back to 1 m short of
+        the first C-space polygon on the lane's centre line ``ahead`` (from abreast of the
+        ego to it), so that a target never lies beyond a vehicle in its lane. A lane whose
+        free stretch is shorter than ``min_horizon_m`` is no candidate, nor is a target
+        off the region or inside a polygon.
         """
-        u = env.unwrapped
-        h, h_min = self.planner.horizon_m, self.planner.min_horizon_m
-        offsets = (0, -1, 1)
-        far = {t.lane_offset: t for t in u.targets(h, offsets)}
-        near = {t.lane_offset: t for t in u.targets(0.0, offsets)}
-        array = np.asarray(polygons, dtype=object)
-        out = []
-        for k in sorted(far, key=lambda k: (abs(k), k)):
-            target = far[k]
-            if len(array) and k in near:
-                ahead = u.lane_path(h, near[k].lane_index, near[k].point)
-                if k == 0:
-                    ahead = np.vstack([centre, ahead[1:]])  # the ego's lane starts at the ego
-                line = LineString(ahead)
-                hits = np.flatnonzero(shapely.intersects(line, array))
-                if len(hits):
-                    met = shapely.get_coordinates(shapely.intersection(line, array[hits]))
-                    if len(met) == 0:
-                        met = np.asarray(line.coords)[:1]  # touching by rounding: blocked
-                    free = float(shapely.line_locate_point(line, shapely.points(met)).min()) - 1.0
-                    if free < h_min:
-                        continue
-                    if free < line.length:
-                        # The point of the centre line itself (distances along the route and
-                        # along the sampled line differ on curves and across lane joins).
-                        pulled = u.targets(free, (k,))
-                        if not pulled:
-                            continue
-                        point = np.asarray(shapely.get_coordinates(line.interpolate(free))[0])
-                        target = dataclasses.replace(pulled[0], point=point, distance_m=free)
-            x, y = float(target.point[0]), float(target.point[1])
-            if region is not None and not shapely.intersects_xy(region, x, y):
-                continue
-            if len(array) and shapely.contains_xy(array, x, y).any():
-                continue
-            out.append(target)
-        return out
+        target = far
+        if ahead is not None and len(planes):
+            first = float(first_contact(planes, ahead).min())
+            if first < math.inf:
+                free = first - 1.0
+                if free < self.planner.min_horizon_m:
+                    return None
+                if free < float(np.sum(np.hypot(*np.diff(ahead, axis=0).T))):
+                    # The point of the centre line itself (distances along the route and
+                    # along the sampled line differ on curves and across lane joins).
+                    pulled = u.targets(free, (far.lane_offset,))
+                    if not pulled:
+                        return None
+                    point = point_along(ahead, free)
+                    target = dataclasses.replace(pulled[0], point=point, distance_m=free)
+        x, y = float(target.point[0]), float(target.point[1])
+        if region is not None and not shapely.intersects_xy(region, x, y):
+            return None
+        if len(planes) and contains(planes, target.point).any():
+            return None
+        return target
 
     # -- the step --------------------------------------------------------------------------------
     def act(self, env: Any) -> np.ndarray:
@@ -406,21 +415,42 @@ class PlanningAgent:
         scene = u.planning_scene()
         ego = scene.ego
         centre = ego.center[0]
-        polygons, present, nearby, near_index = self._cspace(scene)
+        polygons, planes, present, nearby, near_index = self._cspace(scene)
         region = self._planning_region(
             scene.drivable, 0.5 * float(ego.width[0]) + self.planner.road_margin_m, centre
         )
         inside = self._into_region(centre, region)
-        start, polygons, dropped = self._escape(inside, polygons, region)
+        start, polygons, planes, dropped = self._escape(inside, polygons, planes, region)
         t1 = time.perf_counter()
 
         best: tuple[float, PlanResult, Any] | None = None
         last_result: PlanResult | None = None
         n_plans = 0
         phases = np.zeros(5)  # prepare, filter, graph, search, validate (s)
-        targets = self._free_target(env, start, polygons, region)
+        # Candidate lanes: the ego's, then left, then right. A lane is skipped, before its
+        # target is pulled back, when a lower bound of its cost cannot beat the best path:
+        # the pulled target p lies on ``ahead`` (no longer than horizon_m) at the free
+        # distance f, so |p - start| >= |far - start| - |far - ahead[-1]| - (h - f), and
+        # the shortfall charge 2 (h - f) more than makes up for the last term.
+        h = self.planner.horizon_m
+        far = {t.lane_offset: t for t in u.targets(h, LANE_OFFSETS)}
+        near = {t.lane_offset: t for t in u.targets(0.0, LANE_OFFSETS)}
         full: list[PreparedObstacles] = []
-        for target in targets:
+        for k in sorted(far, key=lambda k: (abs(k), k)):
+            ahead = None
+            if k in near:
+                ahead = u.lane_path(h, near[k].lane_index, near[k].point)
+                if k == 0:
+                    ahead = np.vstack([start, ahead[1:]])  # the ego's lane starts at the ego
+            if best is not None:
+                reach = float(np.hypot(*(far[k].point - start)))
+                if ahead is not None:
+                    reach -= float(np.hypot(*(far[k].point - ahead[-1])))
+                if best[0] <= self._cost(reach, dataclasses.replace(far[k], distance_m=h)):
+                    continue
+            target = self._lane_target(u, far[k], ahead, planes, region)
+            if target is None:
+                continue
             bound = self._cost(float(np.hypot(*(target.point - start))), target)
             if best is not None and best[0] <= bound:
                 continue  # no path to this target can beat the best one found
@@ -444,7 +474,7 @@ class PlanningAgent:
             if start is not centre:
                 # First back into the region, or out of the polygons that cover the ego.
                 path = np.vstack([centre, path])
-            command = self._steer(centre, heading, speed, path, polygons, region)
+            command = self._steer(centre, heading, speed, path, planes, region)
             gap, closing = self._leader(path, present, nearby, float(ego.heading[0]), speed)
             gap_x, closing_x = self._crossing(u, path, ego, nearby, near_index, speed)
             if gap_x < gap:
@@ -500,7 +530,7 @@ class PlanningAgent:
         heading: float,
         speed: float,
         path: np.ndarray,
-        polygons: list[Polygon],
+        planes: HalfPlanes,
         region: Any = None,
     ) -> Any:
         """Pure pursuit on ``path``, never cutting corners.
@@ -524,11 +554,9 @@ class PlanningAgent:
                     self.pursuit, lookahead_gain_s=0.0, lookahead_min_m=reach
                 )
                 command = pure_pursuit(centre, heading, speed, path, params)
-        if len(path) < 3 or not polygons:
+        if len(path) < 3 or len(planes) == 0:
             return command
-        chord = LineString([centre, command.lookahead_point])
-        array = np.asarray(polygons, dtype=object)
-        if not shapely.relate_pattern(chord, array, "T********").any():
+        if not crosses_interior(planes, centre, command.lookahead_point).any():
             return command
         gaps = np.hypot(*(path[1:] - centre).T)
         k = 1 + int(np.argmax(gaps >= 1.0)) if (gaps >= 1.0).any() else len(path) - 1
@@ -564,6 +592,15 @@ class PlanningAgent:
             "rho": self.planner.rho_deg,
             "rho_step": self.planner.rho_step_deg,
         }
+        if not full:
+            full.append(prepare(polygons, region, check=False))  # valid by construction
+        scene = full[0]
+        before = scene.prepare_s
+        if self.planner.method != "vg":
+            # A free straight segment needs no graph (nor clipping).
+            direct = scene.straight(start, goal, self.planner.method, self.planner.rho_deg)
+            if direct is not None:
+                return direct, scene.prepare_s - before, [direct.timings]
         spent = 0.0
         tried: list[PlanTimings] = []
         if region is not None and shapely.get_num_coordinates(region) > CLIP_MIN_VERTICES:
@@ -571,26 +608,21 @@ class PlanningAgent:
             clipped = region.intersection(_ellipse_polygon(start, goal, bound))
             if clipped.geom_type in ("Polygon", "MultiPolygon") and not clipped.is_empty:
                 small = prepare(polygons, clipped, check=False)
-                spent += small.prepare_s
                 result = small.plan(start, goal, **kwargs)
+                spent += small.prepare_s
                 tried.append(result.timings)
                 if result.found and result.length <= bound:
-                    return result, spent, tried
-        if not full:
-            full.append(prepare(polygons, region, check=False))  # valid by construction
-            spent += full[0].prepare_s
-        result = full[0].plan(start, goal, **kwargs)
+                    return result, spent + scene.prepare_s - before, tried
+        result = scene.plan(start, goal, **kwargs)
         tried.append(result.timings)
-        return result, spent, tried
+        return result, spent + scene.prepare_s - before, tried
 
     def _speed_params(self, u: Any, speed: float) -> SpeedParams:
         """IDM settings with the desired speed held to what the lane's curves ahead allow
         (within braking distance at the comfortable deceleration, plus 20 m)."""
         decel = self.controller.comfortable_decel_mps2
         reach = max(speed, 0.0) ** 2 / (2.0 * decel) + 20.0
-        limit = curve_speed_limit(
-            u.lane_path(reach), self.controller.max_lateral_accel_mps2, decel
-        )
+        limit = curve_speed_limit(u.lane_path(reach), self.controller.max_lateral_accel_mps2, decel)
         if limit >= self.speed.target_speed_mps:
             return self.speed
         return dataclasses.replace(self.speed, target_speed_mps=max(limit, 1.0))
@@ -605,7 +637,7 @@ class PlanningAgent:
     def _leader(
         self,
         path: np.ndarray,
-        present: list[Polygon],
+        present: HalfPlanes,
         nearby: Boxes,
         heading: float,
         speed: float,
@@ -616,29 +648,20 @@ class PlanningAgent:
         A C-space polygon's edge is where the ego's centre would touch the other vehicle,
         so the distance along the path to it is the bumper-to-bumper gap.
         """
-        if len(path) < 2 or not present:
+        if len(path) < 2 or len(present) == 0:
             return math.inf, 0.0
         direction = path[-1] - path[-2]
         norm = float(np.hypot(*direction))
         if norm > 0:
             path = np.vstack([path, path[-1] + direction / norm * WINDOW_MARGIN_M])
-        line = LineString(path)
-        array = np.asarray(present, dtype=object)
+        along = first_contact(present, path)
         # A vehicle whose C-space covers the ego is alongside, not ahead on the path.
-        alongside = shapely.contains_xy(array, path[0, 0], path[0, 1])
-        hits = np.flatnonzero(shapely.intersects(line, array) & ~alongside)
-        if len(hits) == 0:
+        along[contains(present, path[0])[:, 0]] = math.inf
+        k = int(np.argmin(along))  # the first met (the first polygon on ties)
+        if not math.isfinite(along[k]):
             return math.inf, 0.0
-        coords, owner = shapely.get_coordinates(
-            shapely.intersection(line, array[hits]), return_index=True
-        )
-        if len(coords) == 0:
-            return math.inf, 0.0
-        along = shapely.line_locate_point(line, shapely.points(coords))
-        first = int(np.argmin(along))  # the first point met (first polygon on ties)
-        k = int(hits[owner[first]])
         closing = speed - float(nearby.speed[k]) * float(np.cos(nearby.heading[k] - heading))
-        return float(along[first]), closing
+        return float(along[k]), closing
 
 
 class IdmAgent:

@@ -474,9 +474,7 @@ def no_reverse(accel_mps2: float, speed_mps: float, dt_s: float) -> float:
     return accel
 
 
-def curve_speed_limit(
-    points: Any, max_lateral_accel_mps2: float, decel_mps2: float
-) -> float:
+def curve_speed_limit(points: Any, max_lateral_accel_mps2: float, decel_mps2: float) -> float:
     """Highest speed now from which every curve of ``points`` ahead is taken in time.
 
     ``points`` is a ``(K, 2)`` polyline starting at the vehicle (world frame, metres),

@@ -8,6 +8,7 @@ margin, and is swept along its motion relative to the ego over a prediction hori
 
 from __future__ import annotations
 
+import math
 from dataclasses import dataclass
 
 import numpy as np
@@ -105,6 +106,101 @@ def minkowski_sum_symmetric(centers: FloatArray, edges: FloatArray) -> FloatArra
 FOOTPRINTS = ("exact", "aligned")
 
 
+def _check_cspace_args(ego: Boxes, margin_m: float, horizon_s: float, footprint: str) -> None:
+    if footprint not in FOOTPRINTS:
+        raise ValueError(f"footprint: expected one of {', '.join(FOOTPRINTS)}, got {footprint!r}")
+    if len(ego) != 1:
+        raise ValueError(f"ego: expected exactly one box, got {len(ego)}")
+    if not (math.isfinite(margin_m) and margin_m >= 0):
+        raise ValueError(f"margin_m: must be a finite number >= 0, got {margin_m}")
+    if not (math.isfinite(horizon_s) and horizon_s >= 0):
+        raise ValueError(f"horizon_s: must be a finite number >= 0, got {horizon_s}")
+
+
+#: Corners of the unit box, counter-clockwise from the rear right, as (along, across).
+_BOX = np.array([[-1.0, -1.0], [1.0, -1.0], [1.0, 1.0], [-1.0, 1.0]])
+
+
+def cspace_vertices(
+    others: Boxes,
+    ego: Boxes,
+    margin_m: float = 0.0,
+    horizon_s: float = 0.0,
+    footprint: str = "exact",
+) -> FloatArray:
+    """``(N, V, 2)`` vertex rings of the convex C-space obstacles of :func:`cspace_polygons`.
+
+    ``V`` is 4 (``"aligned"``, no sweep), 6 (``"aligned"``, swept), 8 (``"exact"``) or
+    10 (``"exact"``, swept); rings may repeat a vertex (a sweep along an edge direction).
+    Either orientation; see :func:`esovg_drive.convex.half_planes` for queries on them.
+    """
+    _check_cspace_args(ego, margin_m, horizon_s, footprint)
+    n = len(others)
+    ego_length = float(ego.length[0]) + 2 * margin_m
+    ego_width = float(ego.width[0]) + 2 * margin_m
+    centers = np.asarray(others.center, dtype=float)
+    if footprint == "aligned":
+        d = ego.heading[0] - others.heading
+        c, s = np.abs(np.cos(d)), np.abs(np.sin(d))
+        half_length = 0.5 * (others.length + ego_length * c + ego_width * s)
+        half_width = 0.5 * (others.width + ego_length * s + ego_width * c)
+        along = np.column_stack([np.cos(others.heading), np.sin(others.heading)])
+        across = np.column_stack([-along[:, 1], along[:, 0]])
+        if horizon_s > 0:
+            # The box swept along its motion relative to the ego: the hull of the box now
+            # and the box shifted by ``shift``, a hexagon. In the box's frame, with the
+            # shift's components (p, q) >= 0 (reflected otherwise), counter-clockwise:
+            # (-l,-w), (l,-w), (l+p,-w+q), (l+p,w+q), (-l+p,w+q), (-l,w).
+            shift = (others.velocity - ego.velocity) * horizon_s
+            p = np.sum(shift * along, axis=1)
+            q = np.sum(shift * across, axis=1)
+            sp = np.where(p < 0, -1.0, 1.0)[:, None]
+            sq = np.where(q < 0, -1.0, 1.0)[:, None]
+            hl, hw = half_length[:, None], half_width[:, None]
+            ap, aq = np.abs(p)[:, None], np.abs(q)[:, None]
+            x = np.hstack([-hl, hl, hl + ap, hl + ap, -hl + ap, -hl]) * sp
+            y = np.hstack([-hw, -hw, -hw + aq, hw + aq, hw + aq, hw]) * sq
+        else:
+            x = _BOX[:, 0] * half_length[:, None]
+            y = _BOX[:, 1] * half_width[:, None]
+        return (
+            centers[:, None, :]
+            + x[..., None] * along[:, None, :]
+            + y[..., None] * across[:, None, :]
+        )
+    parts = [
+        _box_edges(others.heading, others.length, others.width),
+        np.broadcast_to(
+            _box_edges(ego.heading, np.array([ego_length]), np.array([ego_width])), (n, 4, 2)
+        ),
+    ]
+    if horizon_s > 0:
+        shift = (others.velocity - ego.velocity) * horizon_s
+        parts.append(np.stack([shift, -shift], axis=1))
+        centers = centers + 0.5 * shift
+    return minkowski_sum_symmetric(centers, np.concatenate(parts, axis=1))
+
+
+def polygons_from_vertices(vertices: FloatArray, check: bool = True) -> list[Polygon]:
+    """Shapely polygons of convex vertex rings ``(N, V, 2)``. With ``check``, a ring that
+    rounding made invalid (a sliver of self-overlap at a zero-length or parallel edge)
+    becomes the hull of its vertices, the same convex polygon; without, the rings must be
+    simple already (as the ``"aligned"`` rings of :func:`cspace_vertices` are)."""
+    if len(vertices) == 0:
+        return []
+    polygons = shapely.polygons(vertices)
+    if not check:
+        return list(polygons)
+    bad = ~shapely.is_valid(polygons)
+    if bad.any():
+        k = np.flatnonzero(bad)
+        rows = np.repeat(np.arange(len(k)), vertices.shape[1])
+        polygons[k] = shapely.convex_hull(
+            shapely.multipoints(vertices[k].reshape(-1, 2), indices=rows)
+        )
+    return list(polygons)
+
+
 def cspace_polygons(
     others: Boxes,
     ego: Boxes,
@@ -126,49 +222,8 @@ def cspace_polygons(
     polygon and exceeds it by at most ``L sin|d|`` for a heading difference ``d`` (9 cm at 1
     degree for a 5 m car), with half the vertices, so half the graph nodes.
     """
-    if footprint not in FOOTPRINTS:
-        raise ValueError(f"footprint: expected one of {', '.join(FOOTPRINTS)}, got {footprint!r}")
-    if len(ego) != 1:
-        raise ValueError(f"ego: expected exactly one box, got {len(ego)}")
-    if not (np.isfinite(margin_m) and margin_m >= 0):
-        raise ValueError(f"margin_m: must be a finite number >= 0, got {margin_m}")
-    if not (np.isfinite(horizon_s) and horizon_s >= 0):
-        raise ValueError(f"horizon_s: must be a finite number >= 0, got {horizon_s}")
-    n = len(others)
-    if n == 0:
-        return []
-    ego_length = float(ego.length[0]) + 2 * margin_m
-    ego_width = float(ego.width[0]) + 2 * margin_m
-    if footprint == "aligned":
-        d = np.abs(ego.heading[0] - others.heading)
-        c, s = np.abs(np.cos(d)), np.abs(np.sin(d))
-        length = others.length + ego_length * c + ego_width * s
-        width = others.width + ego_length * s + ego_width * c
-        parts = [_box_edges(others.heading, length, width)]
-    else:
-        edges = _box_edges(others.heading, others.length, others.width)
-        grown = _box_edges(ego.heading, np.array([ego_length]), np.array([ego_width]))
-        parts = [edges, np.broadcast_to(grown, (n, 4, 2))]
-    centers = np.asarray(others.center, dtype=float)
-    if footprint == "aligned" and horizon_s == 0:
-        # A rectangle: its corners directly, always a valid polygon.
-        return list(shapely.polygons(box_corners(centers, others.heading, length, width)))
-    if horizon_s > 0:
-        shift = (others.velocity - ego.velocity) * horizon_s
-        parts.append(np.stack([shift, -shift], axis=1))
-        centers = centers + 0.5 * shift
-    vertices = minkowski_sum_symmetric(centers, np.concatenate(parts, axis=1))
-    polygons = shapely.polygons(vertices)
-    bad = ~shapely.is_valid(polygons)
-    if bad.any():
-        # Rounding of zero-length or parallel edges can leave a sliver of self-overlap: the
-        # hull of the vertices is the same convex polygon, valid.
-        k = np.flatnonzero(bad)
-        rows = np.repeat(np.arange(len(k)), vertices.shape[1])
-        polygons[k] = shapely.convex_hull(
-            shapely.multipoints(vertices[k].reshape(-1, 2), indices=rows)
-        )
-    return list(polygons)
+    vertices = cspace_vertices(others, ego, margin_m, horizon_s, footprint)
+    return polygons_from_vertices(vertices, check=footprint != "aligned")
 
 
 def boxes_overlap(

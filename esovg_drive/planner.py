@@ -367,43 +367,130 @@ def plan(
     >>> result.found, round(result.length, 6), result.path.tolist()
     (True, 4.828427, [[0.0, 0.0], [1.0, -1.0], [3.0, -1.0], [4.0, 0.0]])
     """
-    t0 = time.perf_counter()
     _check_args(method, rho, rho_step)
     start_xy = as_point(start, "start")
     goal_xy = as_point(goal, "goal")
-    problem = _prepare(as_obstacles(obstacles), as_region(region))
-    return _solve(problem, start_xy, goal_xy, method, rho, rho_step, time.perf_counter() - t0)
+    return prepare(obstacles, region).plan(start_xy, goal_xy, method, rho, rho_step)
+
+
+class _Lazy:
+    """The mutable part of :class:`PreparedObstacles`: the problem, built on first need."""
+
+    __slots__ = ("problem", "seconds")
+
+    def __init__(self) -> None:
+        self.problem: _Problem | None = None
+        self.seconds = 0.0
 
 
 @dataclass(frozen=True)
 class PreparedObstacles:
-    """Obstacles and a region checked, merged and indexed once, for several queries.
+    """Obstacles and a region checked once, for several queries.
 
-    Made by :func:`prepare`; :meth:`plan` answers one query like :func:`plan` does.
+    Made by :func:`prepare`; :meth:`plan` answers one query like :func:`plan` does. Merging
+    the obstacles and indexing them waits for the first query whose straight segment is
+    not free (a free one is the shortest path at once).
     """
 
-    problem: _Problem = field(repr=False)
-    prepare_s: float
-    """Seconds the preparation took; every result's ``timings.prepare_s`` is this."""
+    polygons: list[Polygon | MultiPolygon] = field(repr=False)
+    """The checked input obstacles."""
+    region: Polygon | MultiPolygon | None = field(repr=False)
+    check_s: float
+    """Seconds the input checks took."""
+    _lazy: _Lazy = field(default_factory=_Lazy, repr=False, compare=False)
 
     @property
     def total(self) -> int:
-        return len(self.problem.polygons)
+        return len(self.polygons)
+
+    @property
+    def problem(self) -> _Problem:
+        """Merged, indexed obstacles and the region's relations to them (built once)."""
+        lazy = self._lazy
+        if lazy.problem is None:
+            t0 = time.perf_counter()
+            lazy.problem = _prepare(self.polygons, self.region)
+            lazy.seconds = time.perf_counter() - t0
+        return lazy.problem
+
+    @property
+    def prepare_s(self) -> float:
+        """Seconds spent preparing so far: the checks, and merging and indexing if done;
+        every result's ``timings.prepare_s`` is this at the time of its query."""
+        return self.check_s + self._lazy.seconds
 
     def plan(
-        self, start: Any, goal: Any, method: str = "esovg", rho: float = 20.0,
+        self,
+        start: Any,
+        goal: Any,
+        method: str = "esovg",
+        rho: float = 20.0,
         rho_step: float = 5.0,
     ) -> PlanResult:
         """Shortest path from ``start`` to ``goal`` among the prepared obstacles."""
         _check_args(method, rho, rho_step)
-        return _solve(
-            self.problem, as_point(start, "start"), as_point(goal, "goal"), method, rho,
-            rho_step, self.prepare_s,
-        )
+        start_xy = as_point(start, "start")
+        goal_xy = as_point(goal, "goal")
+        if method != "vg":
+            direct = self.straight(start_xy, goal_xy, method, rho)
+            if direct is not None:
+                return direct
+        problem = self.problem
+        return _solve(problem, start_xy, goal_xy, method, rho, rho_step, self.prepare_s)
+
+    def straight(
+        self, start: Any, goal: Any, method: str = "esovg", rho: float = 20.0
+    ) -> PlanResult | None:
+        """The straight segment from ``start`` to ``goal`` when it touches no obstacle and
+        stays in the region: the shortest path, found without merging or indexing anything.
+        ``None`` otherwise (:meth:`plan` then decides, also on paths that run along an edge
+        or through a point where obstacles touch). ``method`` is only reported.
+
+        The obstacles reported as considered are those meeting the equilateral space at
+        ``rho`` degrees (and the region), as ESOVG would have chosen them.
+        """
+        return _straight(self, as_point(start, "start"), as_point(goal, "goal"), method, rho)
+
+
+def _straight(
+    scene: PreparedObstacles, start_xy: FloatArray, goal_xy: FloatArray, method: str, rho: float
+) -> PlanResult | None:
+    if np.array_equal(start_xy, goal_xy):
+        return None
+    t0 = time.perf_counter()
+    line = shapely.LineString([start_xy, goal_xy])
+    region = scene.region
+    if region is not None and not region.covers(line):
+        return None
+    array = np.asarray(scene.polygons, dtype=object)
+    if len(array) and shapely.intersects(line, array).any():
+        return None
+    t1 = time.perf_counter()
+    considered = np.zeros(0, dtype=np.intp)
+    if len(array):
+        meets = shapely.intersects(Polygon(equilateral_space(start_xy, goal_xy, rho)), array)
+        if region is not None:
+            meets &= shapely.intersects(region, array)
+        considered = np.flatnonzero(meets).astype(np.intp)
+    t2 = time.perf_counter()
+    return PlanResult(
+        status=PlanStatus.FOUND,
+        path=_readonly(np.array([start_xy, goal_xy], dtype=np.float64)),
+        length=float(np.hypot(*(goal_xy - start_xy))),
+        method=method,
+        rho=float(rho),
+        considered=len(considered),
+        total=len(array),
+        widenings=0,
+        n_nodes=2,
+        n_edges=1,
+        considered_indices=_readonly(considered),
+        timings=PlanTimings(prepare_s=scene.prepare_s, filter_s=t2 - t1, validate_s=t1 - t0),
+    )
 
 
 def prepare(obstacles: Any, region: Any = None, check: bool = True) -> PreparedObstacles:
-    """Check, merge and index ``obstacles`` and ``region`` (as in :func:`plan`) once.
+    """Check ``obstacles`` and ``region`` (as in :func:`plan`) once, for several queries.
 
     ``check=False`` skips the input checks, for shapely polygons known to be valid (such
     as those of :func:`esovg_drive.cspace.cspace_polygons`); invalid input then gives
@@ -416,10 +503,12 @@ def prepare(obstacles: Any, region: Any = None, check: bool = True) -> PreparedO
     """
     t0 = time.perf_counter()
     if check:
-        problem = _prepare(as_obstacles(obstacles), as_region(region))
+        polygons, checked = as_obstacles(obstacles), as_region(region)
     else:
-        problem = _prepare(list(obstacles), region)
-    return PreparedObstacles(problem, time.perf_counter() - t0)
+        polygons, checked = list(obstacles), region
+    if checked is not None:
+        shapely.prepare(checked)
+    return PreparedObstacles(polygons, checked, time.perf_counter() - t0)
 
 
 def plan_many(
@@ -441,10 +530,7 @@ def plan_many(
     start_xy = as_point(start, "start")
     goal_list = [as_point(g, f"goals[{k}]") for k, g in enumerate(goals)]
     scene = prepare(obstacles, region)
-    return [
-        _solve(scene.problem, start_xy, g, method, rho, rho_step, scene.prepare_s)
-        for g in goal_list
-    ]
+    return [scene.plan(start_xy, g, method, rho, rho_step) for g in goal_list]
 
 
 def _solve(

@@ -348,9 +348,7 @@ def _recover(out: Path) -> tuple[list[dict[str, str]], list[dict[str, str]]]:
             seen.add(episode)
             episodes.append(row)
     # steps are written before their episode's row: those of unfinished episodes go
-    steps = [
-        s for s in complete_rows(out / "steps.csv", STEP_FIELDS) if _int(s["episode"]) in seen
-    ]
+    steps = [s for s in complete_rows(out / "steps.csv", STEP_FIELDS) if _int(s["episode"]) in seen]
     _write_rows_atomic(out / "episodes.csv", EPISODE_FIELDS, episodes)
     _write_rows_atomic(out / "steps.csv", STEP_FIELDS, steps)
     return episodes, steps

@@ -511,8 +511,7 @@ def markdown_tables(
             if settings.workers == 1
             else f"{settings.workers} workers (latencies measured under load). "
         )
-        +
-        "Percentiles over the steps of all seeds; times in milliseconds; `plan` is the agent's "
+        + "Percentiles over the steps of all seeds; times in milliseconds; `plan` is the agent's "
         "whole step (C-space, planner, control).",
         "",
         "**Per configuration**",
