@@ -55,10 +55,10 @@ from esovg_drive.convex import (
     contains,
     crosses_interior,
     first_contact,
-    half_planes,
     point_along,
+    polyline_length,
 )
-from esovg_drive.cspace import Boxes, boxes_overlap, cspace_vertices, polygons_from_vertices
+from esovg_drive.cspace import Boxes, boxes_overlap, cspace_obstacles, polygons_from_vertices
 from esovg_drive.planner import PlanResult, PlanTimings, PreparedObstacles, prepare
 from esovg_drive.presets import AgentPreset, ControllerSettings, PlannerSettings
 
@@ -244,29 +244,26 @@ class PlanningAgent:
         reach = self.planner.horizon_m + WINDOW_MARGIN_M
         index = np.flatnonzero(np.hypot(*(others.center - centre).T) <= reach)
         nearby = others.subset(index)
-        margin = self.planner.safety_margin_m
         footprint = self.planner.footprint
+        horizon = self.planner.prediction_horizon_s
+        obstacles = cspace_obstacles(nearby, ego, self.planner.safety_margin_m, horizon, footprint)
+        now = obstacles.present
         # Closed-form rings of the aligned footprint are simple by construction.
         check = footprint != "aligned"
-        present = cspace_vertices(nearby, ego, margin, 0.0, footprint)
-        now = half_planes(present)
-        horizon = self.planner.prediction_horizon_s
         if len(nearby) == 0 or horizon <= 0:
-            return polygons_from_vertices(present, check), now, now, nearby, index
-        swept = cspace_vertices(nearby, ego, margin, horizon, footprint)
-        planes = half_planes(swept)
+            return polygons_from_vertices(obstacles.present_rings, check), now, now, nearby, index
+        planes = obstacles.swept
         covers = np.flatnonzero(contains(planes, centre)[:, 0])
-        polygons = polygons_from_vertices(swept, check)
+        polygons = polygons_from_vertices(obstacles.swept_rings, check)
         if len(covers):
-            back = polygons_from_vertices(present[covers], check)
+            back = polygons_from_vertices(obstacles.present_rings[covers], check)
             for k, polygon in zip(covers.tolist(), back, strict=True):
                 polygons[k] = polygon
-            # Pad the present rings to the swept ones' vertex count (repeated vertices).
-            rings = present[covers]
-            pad = np.repeat(rings[:, -1:], swept.shape[1] - present.shape[1], axis=1)
-            fallback = half_planes(np.concatenate([rings, pad], axis=1))
+            # The present half-planes, padded with constraints every point meets.
+            extra = planes.offset.shape[1] - now.offset.shape[1]
             normal, offset = planes.normal.copy(), planes.offset.copy()
-            normal[covers], offset[covers] = fallback.normal, fallback.offset
+            normal[covers] = np.pad(now.normal[covers], ((0, 0), (0, extra), (0, 0)))
+            offset[covers] = np.pad(now.offset[covers], ((0, 0), (0, extra)), constant_values=1)
             planes = HalfPlanes(normal, offset)
         return polygons, planes, now, nearby, index
 
@@ -392,7 +389,7 @@ class PlanningAgent:
                 free = first - 1.0
                 if free < self.planner.min_horizon_m:
                     return None
-                if free < float(np.sum(np.hypot(*np.diff(ahead, axis=0).T))):
+                if free < polyline_length(ahead):
                     # The point of the centre line itself (distances along the route and
                     # along the sampled line differ on curves and across lane joins).
                     pulled = u.targets(free, (far.lane_offset,))

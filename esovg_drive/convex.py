@@ -9,6 +9,8 @@ vertices given (world frame, metres).
 
 from __future__ import annotations
 
+import itertools
+import math
 from dataclasses import dataclass
 
 import numpy as np
@@ -48,15 +50,19 @@ def half_planes(vertices: FloatArray) -> HalfPlanes:
     v = np.asarray(vertices, dtype=float)
     if v.ndim != 3 or v.shape[2] != 2:
         raise ValueError(f"vertices: expected an (N, V, 2) array, got shape {v.shape}")
-    nxt = np.roll(v, -1, axis=1)
-    edge = nxt - v
-    # Twice the signed area (shoelace): positive for counter-clockwise rings.
-    area = np.sum(v[..., 0] * nxt[..., 1] - nxt[..., 0] * v[..., 1], axis=1)
-    sign = np.where(area < 0, -1.0, 1.0)[:, None]
-    normal = np.stack([edge[..., 1], -edge[..., 0]], axis=-1) * sign[..., None]
-    offset = np.sum(normal * v, axis=-1)
-    flat = ~np.any(edge != 0.0, axis=-1)
-    offset[flat] = 1.0
+    x, y = v[..., 0], v[..., 1]
+    nx = np.concatenate([x[:, 1:], x[:, :1]], axis=1)
+    ny = np.concatenate([y[:, 1:], y[:, :1]], axis=1)
+    # Outward normals of a counter-clockwise ring are the edges turned clockwise; twice
+    # the signed area (shoelace) tells the orientation.
+    a, b = ny - y, x - nx
+    if len(v):
+        flip = np.sum(x * ny - nx * y, axis=1) < 0
+        a[flip] *= -1.0
+        b[flip] *= -1.0
+    offset = a * x + b * y
+    offset[(a == 0.0) & (b == 0.0)] = 1.0
+    normal = np.stack([a, b], axis=-1)
     return HalfPlanes(normal, offset)
 
 
@@ -73,13 +79,13 @@ def _clip(
     """Per segment ``a[s] -> b[s]`` and polygon: the parameter range ``(lo, hi)`` of the
     segment's line inside the polygon, and whether the line meets it at all."""
     d = b - a  # (S, 2)
-    rate = np.einsum("nvk,sk->snv", planes.normal, d)  # (S, N, V)
-    slack = planes.offset[None] - np.einsum("nvk,sk->snv", planes.normal, a)
-    with np.errstate(divide="ignore", invalid="ignore"):
-        ratio = slack / rate
-    lo = np.max(np.where(rate < 0, ratio, -np.inf), axis=2)
-    hi = np.min(np.where(rate > 0, ratio, np.inf), axis=2)
-    parallel_ok = np.all((rate != 0) | ((slack > 0) if strict else (slack >= 0)), axis=2)
+    rate = planes.normal @ d.T  # (N, V, S)
+    slack = planes.offset[..., None] - planes.normal @ a.T
+    lo = np.divide(slack, rate, out=np.full(rate.shape, -np.inf), where=rate < 0)
+    hi = np.divide(slack, rate, out=np.full(rate.shape, np.inf), where=rate > 0)
+    lo, hi = lo.max(axis=1).T, hi.min(axis=1).T  # (S, N)
+    inside = (slack > 0) if strict else (slack >= 0)
+    parallel_ok = ((rate != 0) | inside).all(axis=1).T
     return lo, hi, parallel_ok
 
 
@@ -113,19 +119,29 @@ def crosses_interior(planes: HalfPlanes, a: FloatArray, b: FloatArray) -> NDArra
     return np.asarray(ok & (lo < hi) & (lo < 1.0) & (hi > 0.0))
 
 
+def polyline_length(polyline: FloatArray) -> float:
+    """Length of a ``(K, 2)`` polyline (plain floats: the lines here have few points)."""
+    total = 0.0
+    pts = np.asarray(polyline, dtype=float).tolist()
+    for (x0, y0), (x1, y1) in itertools.pairwise(pts):
+        total += math.hypot(x1 - x0, y1 - y0)
+    return total
+
+
 def point_along(polyline: FloatArray, distance_m: float) -> FloatArray:
     """The point ``distance_m`` along ``polyline`` (``(K, 2)``), clamped to its ends.
 
     >>> point_along(np.array([[0.0, 0.0], [3.0, 0.0], [3.0, 4.0]]), 5.0).tolist()
     [3.0, 2.0]
     """
-    line = np.asarray(polyline, dtype=float)
-    length = np.hypot(*np.diff(line, axis=0).T)
-    cumulative = np.concatenate([[0.0], np.cumsum(length)])
-    if len(line) < 2 or distance_m <= 0:
-        return line[0].copy()
-    if distance_m >= cumulative[-1]:
-        return line[-1].copy()
-    k = int(np.searchsorted(cumulative, distance_m, side="right") - 1)
-    t = (distance_m - cumulative[k]) / length[k]
-    return np.asarray(line[k] + t * (line[k + 1] - line[k]))
+    pts = np.asarray(polyline, dtype=float).tolist()
+    left = float(distance_m)
+    if left > 0:
+        for (x0, y0), (x1, y1) in itertools.pairwise(pts):
+            step = math.hypot(x1 - x0, y1 - y0)
+            if left < step:
+                t = left / step
+                return np.array([x0 + t * (x1 - x0), y0 + t * (y1 - y0)])
+            left -= step
+        return np.array(pts[-1])
+    return np.array(pts[0])

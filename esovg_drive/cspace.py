@@ -16,6 +16,7 @@ import shapely
 from numpy.typing import NDArray
 from shapely.geometry import Polygon
 
+from esovg_drive.convex import HalfPlanes, half_planes
 from esovg_drive.geometry import FloatArray
 
 
@@ -179,6 +180,112 @@ def cspace_vertices(
         parts.append(np.stack([shift, -shift], axis=1))
         centers = centers + 0.5 * shift
     return minkowski_sum_symmetric(centers, np.concatenate(parts, axis=1))
+
+
+@dataclass(frozen=True)
+class CSpaceObstacles:
+    """Convex C-space obstacles of ``N`` vehicles for the ego's centre, now and swept over
+    the prediction horizon, as vertex rings (for shapely) and as half-planes (for the
+    array queries of :mod:`esovg_drive.convex`). World frame, metres."""
+
+    present_rings: FloatArray
+    """``(N, V, 2)`` rings at the present positions (:func:`cspace_vertices`, horizon 0)."""
+    swept_rings: FloatArray
+    """``(N, W, 2)`` rings swept over the horizon (the present ones when it is 0)."""
+    present: HalfPlanes
+    swept: HalfPlanes
+
+
+def cspace_obstacles(
+    others: Boxes,
+    ego: Boxes,
+    margin_m: float = 0.0,
+    horizon_s: float = 0.0,
+    footprint: str = "exact",
+) -> CSpaceObstacles:
+    """The obstacles of :func:`cspace_vertices` at horizon 0 and ``horizon_s``, with their
+    half-planes; for ``footprint="aligned"`` the half-planes come in closed form (the box's
+    four sides, and for a sweep the two sides along the displacement), so all of it costs
+    about as much as the rings alone."""
+    if footprint != "aligned" or len(others) == 0:
+        present_rings = cspace_vertices(others, ego, margin_m, 0.0, footprint)
+        present = half_planes(present_rings)
+        if horizon_s <= 0:
+            return CSpaceObstacles(present_rings, present_rings, present, present)
+        swept_rings = cspace_vertices(others, ego, margin_m, horizon_s, footprint)
+        return CSpaceObstacles(present_rings, swept_rings, present, half_planes(swept_rings))
+    _check_cspace_args(ego, margin_m, horizon_s, footprint)
+    return _aligned_obstacles(others, ego, margin_m, horizon_s)
+
+
+# The aligned rings in a box's frame (along, across): the present box's corners are
+# (_BX * l, _BY * w); the swept hexagon's, for a displacement (p, q) >= 0 (reflected
+# otherwise), are (_HX * l + _HP * p, _HY * w + _HQ * q) (see ``cspace_vertices``).
+_BX, _BY = _BOX[:, 0], _BOX[:, 1]
+_HX = np.array([-1.0, 1.0, 1.0, 1.0, -1.0, -1.0])
+_HP = np.array([0.0, 0.0, 1.0, 1.0, 1.0, 0.0])
+_HY = np.array([-1.0, -1.0, -1.0, 1.0, 1.0, 1.0])
+_HQ = _HP
+# Side normals in the box's frame, n = a * along + b * across: front, back, left, right.
+_SA = np.array([1.0, -1.0, 0.0, 0.0])
+_SB = np.array([0.0, 0.0, 1.0, -1.0])
+
+
+def _aligned_obstacles(
+    others: Boxes, ego: Boxes, margin_m: float, horizon_s: float
+) -> CSpaceObstacles:
+    """:func:`cspace_obstacles` for the aligned footprint, with few array operations (it
+    runs every step). A half-plane ``n . x <= c . n + l |a| + w |b| + max(0, s . n)`` per
+    side ``n = a u + b v`` (``u`` along the box, ``v`` across, ``c`` its centre, ``s`` the
+    displacement): the box's four sides, and for a sweep the two along the displacement."""
+    n = len(others)
+    ego_length = float(ego.length[0]) + 2 * margin_m
+    ego_width = float(ego.width[0]) + 2 * margin_m
+    heading = np.asarray(others.heading, dtype=float)
+    cos, sin = np.cos(heading)[:, None], np.sin(heading)[:, None]
+    turn = float(ego.heading[0]) - heading
+    tc, ts = np.abs(np.cos(turn)), np.abs(np.sin(turn))
+    hl = (0.5 * (others.length + ego_length * tc + ego_width * ts))[:, None]
+    hw = (0.5 * (others.width + ego_length * ts + ego_width * tc))[:, None]
+    cx, cy = others.center[:, :1], others.center[:, 1:]
+
+    def world(x: FloatArray, y: FloatArray) -> FloatArray:
+        out = np.empty((*x.shape, 2))
+        out[..., 0] = cx + x * cos - y * sin
+        out[..., 1] = cy + x * sin + y * cos
+        return out
+
+    present_rings = world(_BX * hl, _BY * hw)
+    cu = cx * cos + cy * sin
+    cv = cy * cos - cx * sin
+    if horizon_s > 0:
+        ego_heading, ego_speed = float(ego.heading[0]), float(ego.speed[0])
+        vx = others.speed[:, None] * cos - ego_speed * math.cos(ego_heading)
+        vy = others.speed[:, None] * sin - ego_speed * math.sin(ego_heading)
+        p = (vx * cos + vy * sin) * horizon_s
+        q = (vy * cos - vx * sin) * horizon_s
+        sp = np.where(p < 0, -1.0, 1.0)
+        sq = np.where(q < 0, -1.0, 1.0)
+        swept_rings = world((_HX * hl + _HP * np.abs(p)) * sp, (_HY * hw + _HQ * np.abs(q)) * sq)
+        a = np.empty((n, 6))
+        b = np.empty((n, 6))
+        a[:, :4], b[:, :4] = _SA, _SB
+        a[:, 4:5], b[:, 4:5] = q, -p
+        a[:, 5:6], b[:, 5:6] = -q, p
+    else:
+        swept_rings = present_rings
+        a = np.broadcast_to(_SA, (n, 4))
+        b = np.broadcast_to(_SB, (n, 4))
+    normal = np.empty((*a.shape, 2))
+    normal[..., 0] = a * cos - b * sin
+    normal[..., 1] = a * sin + b * cos
+    base = cu * a + cv * b + hl * np.abs(a) + hw * np.abs(b)
+    present = HalfPlanes(normal[:, :4], base[:, :4])
+    if horizon_s <= 0:
+        return CSpaceObstacles(present_rings, swept_rings, present, present)
+    offset = base + np.maximum(a * p + b * q, 0.0)
+    offset[(a == 0.0) & (b == 0.0)] = 1.0  # no displacement: no side along it
+    return CSpaceObstacles(present_rings, swept_rings, present, HalfPlanes(normal, offset))
 
 
 def polygons_from_vertices(vertices: FloatArray, check: bool = True) -> list[Polygon]:

@@ -376,10 +376,11 @@ def plan(
 class _Lazy:
     """The mutable part of :class:`PreparedObstacles`: the problem, built on first need."""
 
-    __slots__ = ("problem", "seconds")
+    __slots__ = ("array", "problem", "seconds")
 
     def __init__(self) -> None:
         self.problem: _Problem | None = None
+        self.array: NDArray[np.object_] | None = None
         self.seconds = 0.0
 
 
@@ -402,6 +403,14 @@ class PreparedObstacles:
     @property
     def total(self) -> int:
         return len(self.polygons)
+
+    @property
+    def array(self) -> NDArray[np.object_]:
+        """The input obstacles as a numpy array (for vectorised shapely calls)."""
+        lazy = self._lazy
+        if lazy.array is None:
+            lazy.array = np.asarray(self.polygons, dtype=object).reshape(-1)
+        return lazy.array
 
     @property
     def problem(self) -> _Problem:
@@ -458,25 +467,29 @@ def _straight(
     if np.array_equal(start_xy, goal_xy):
         return None
     t0 = time.perf_counter()
-    line = shapely.LineString([start_xy, goal_xy])
+    segment = np.array([start_xy, goal_xy])
+    line = shapely.linestrings(segment)
     region = scene.region
     if region is not None and not region.covers(line):
         return None
-    array = np.asarray(scene.polygons, dtype=object)
+    array = scene.array
     if len(array) and shapely.intersects(line, array).any():
         return None
     t1 = time.perf_counter()
     considered = np.zeros(0, dtype=np.intp)
     if len(array):
-        meets = shapely.intersects(Polygon(equilateral_space(start_xy, goal_xy, rho)), array)
+        meets = shapely.intersects(
+            shapely.polygons(equilateral_space(start_xy, goal_xy, rho)), array
+        )
         if region is not None:
             meets &= shapely.intersects(region, array)
-        considered = np.flatnonzero(meets).astype(np.intp)
+        considered = np.flatnonzero(meets)
     t2 = time.perf_counter()
+    segment.setflags(write=False)
     return PlanResult(
         status=PlanStatus.FOUND,
-        path=_readonly(np.array([start_xy, goal_xy], dtype=np.float64)),
-        length=float(np.hypot(*(goal_xy - start_xy))),
+        path=segment,
+        length=math.hypot(*(goal_xy - start_xy).tolist()),
         method=method,
         rho=float(rho),
         considered=len(considered),

@@ -47,6 +47,8 @@ def drivable_area(
     min_hole_m2: float = 1.0,
     junction_m: float = 2.0,
     fillet_m: float = 1.5,
+    flare_m: float = 6.0,
+    flare_angle_deg: float = 10.0,
 ) -> Polygon | MultiPolygon:
     """Union of every lane of a highway-env ``RoadNetwork``.
 
@@ -58,7 +60,9 @@ def drivable_area(
     meet at an angle traffic cuts the corner (highway-env's own drivers do, by up to a metre
     at a roundabout's entries): a morphological closing of ``fillet_m`` welds the slivers and
     rounds such inner corners, and holes smaller than ``min_hole_m2`` are dropped (the real
-    holes, such as a roundabout's central island, are far larger).
+    holes, such as a roundabout's central island, are far larger). Where a lane turns
+    into the next by more than ``flare_angle_deg`` (a roundabout's entries and exits), the
+    inner corner is flared as real junctions are (:func:`junction_flares`).
     """
     graph = network.graph
     ends = {to for _from, tos in graph.items() for to in tos}
@@ -68,6 +72,7 @@ def drivable_area(
             before = junction_m if _from in ends else 0.0
             after = junction_m if graph.get(_to) else 0.0
             polygons.extend(lane_polygon(lane, step_m, before, after) for lane in lanes)
+    polygons.extend(junction_flares(network, flare_m, flare_angle_deg, step_m))
     union = shapely.union_all(polygons)
     union = union.buffer(fillet_m, join_style="mitre").buffer(-fillet_m, join_style="mitre")
 
@@ -76,6 +81,58 @@ def drivable_area(
 
     parts = [clean(p) for p in getattr(union, "geoms", [union]) if isinstance(p, Polygon)]
     return parts[0] if len(parts) == 1 else MultiPolygon(parts)
+
+
+def junction_flares(
+    network: Any, flare_m: float = 6.0, angle_deg: float = 10.0, step_m: float = 2.0
+) -> list[Polygon]:
+    """Flares at the junctions where a lane turns into a following one.
+
+    highway-env joins lanes end to end, so where an entry meets a roundabout's ring the
+    road has a sharp inner corner that no car turning there stays clear of (highway-env's
+    own drivers cut it by about a metre). Real entries and exits are flared: for every lane
+    and every lane that follows it whose heading differs by more than ``angle_deg`` at the
+    joint, the convex hull of the last ``flare_m`` of the one and the first ``flare_m`` of
+    the other joins the road, a chamfer across the inner corner.
+    """
+    graph = network.graph
+    threshold = np.radians(angle_deg)
+    flares = []
+    for _from, tos in graph.items():
+        for _to, lanes in tos.items():
+            for nxt_lanes in graph.get(_to, {}).values():
+                for lane in lanes:
+                    end_heading = lane.heading_at(float(lane.length))
+                    for nxt in nxt_lanes:
+                        turn = abs(
+                            (nxt.heading_at(0.0) - end_heading + np.pi) % (2 * np.pi) - np.pi
+                        )
+                        if turn <= threshold:
+                            continue
+                        points = np.vstack(
+                            [
+                                _border_points(
+                                    lane,
+                                    max(float(lane.length) - flare_m, 0.0),
+                                    float(lane.length),
+                                    step_m,
+                                ),
+                                _border_points(nxt, 0.0, min(flare_m, float(nxt.length)), step_m),
+                            ]
+                        )
+                        flares.append(shapely.MultiPoint(points).convex_hull)
+    return [f for f in flares if isinstance(f, Polygon)]
+
+
+def _border_points(lane: Any, s_from: float, s_to: float, step_m: float) -> FloatArray:
+    """Points of both borders of ``lane`` between ``s_from`` and ``s_to`` (m along it)."""
+    s = np.linspace(s_from, s_to, max(2, int(np.ceil((s_to - s_from) / step_m)) + 1))
+    half = [lane.width_at(float(x)) / 2.0 for x in s]
+    return np.array(
+        [lane.position(float(x), w) for x, w in zip(s, half, strict=True)]
+        + [lane.position(float(x), -w) for x, w in zip(s, half, strict=True)],
+        dtype=float,
+    )
 
 
 @dataclass(frozen=True)
