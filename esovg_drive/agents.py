@@ -17,7 +17,8 @@ The planning agent, each step (world frame, m, s):
 2. Region: the drivable area shrunk by half the ego's width, cropped to a window around it.
 3. Target Tp: the centre of the ego's lane, and of the lanes to either side, ``horizon_m``
    ahead along the route, each pulled back to just short of the first C-space polygon in
-   that lane (a lane with less than ``min_horizon_m`` free is no candidate). The cheapest
+   that lane (another lane with less than ``min_horizon_m`` free is no candidate, the
+   ego's own lane with less than ``MIN_FREE_M``: it follows what is ahead). The cheapest
    path wins; its cost is its length, plus ``lane_change_cost_m`` per lane changed, plus
    twice the distance its target falls short of ``horizon_m``. The
    ego's lane is planned first, and another lane only when the straight line to its target
@@ -81,6 +82,9 @@ CLIP_MIN_VERTICES = 60
 CLIP_DETOUR = 1.25
 CLIP_SLACK_M = 10.0
 ELLIPSE_SIDES = 24
+#: Shortest free stretch of the ego's own lane that still makes a target, m (another lane
+#: needs ``min_horizon_m``).
+MIN_FREE_M = 2.0
 #: Candidate lanes for the target: the ego's, the one to its left and the one to its right.
 LANE_OFFSETS = (0, -1, 1)
 
@@ -379,7 +383,8 @@ class PlanningAgent:
         It is the lane's centre ``horizon_m`` ahead (``far``), pulled back to 1 m short of
         the first C-space polygon on the lane's centre line ``ahead`` (from abreast of the
         ego to it), so that a target never lies beyond a vehicle in its lane. A lane whose
-        free stretch is shorter than ``min_horizon_m`` is no candidate, nor is a target
+        free stretch is shorter than ``min_horizon_m`` is no candidate (the ego's own lane:
+        ``MIN_FREE_M``), nor is a target
         off the region or inside a polygon.
         """
         target = far
@@ -387,7 +392,10 @@ class PlanningAgent:
             first = float(first_contact(planes, ahead).min())
             if first < math.inf:
                 free = first - 1.0
-                if free < self.planner.min_horizon_m:
+                # Another lane must be free for a while to be worth changing to; in its own
+                # lane the ego follows whatever is ahead, however close (IDM keeps the gap).
+                least = self.planner.min_horizon_m if far.lane_offset else MIN_FREE_M
+                if free < least:
                     return None
                 if free < polyline_length(ahead):
                     # The point of the centre line itself (distances along the route and

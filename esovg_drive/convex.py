@@ -5,6 +5,11 @@ obstacle", "does this chord cross an obstacle's interior" and "is this point ins
 reduce to a few array operations over all obstacles at once (Cyrus-Beck clipping), with
 none of the per-call cost of building shapely geometries. Same frame and units as the
 vertices given (world frame, metres).
+
+These are plain floating-point predicates, not GEOS's robust ones: a point within rounding
+(about 1e-15 relative) of an edge's line, a polygon's own vertex included, may be found on
+either side of it. The agent uses them where a margin of centimetres or more makes that
+immaterial (targets 1 m short of a polygon, the leader's gap, the steering chord).
 """
 
 from __future__ import annotations
@@ -61,7 +66,11 @@ def half_planes(vertices: FloatArray) -> HalfPlanes:
         a[flip] *= -1.0
         b[flip] *= -1.0
     offset = a * x + b * y
-    offset[(a == 0.0) & (b == 0.0)] = 1.0
+    # Zero-length edges, and slivers of rounding (a Minkowski sum's ring can end with a
+    # spike of 1e-16 m), bound nothing: a constraint every point meets.
+    scale = 1.0 + float(np.abs(v).max()) if v.size else 1.0
+    flat = np.hypot(a, b) <= 1e-9 * scale
+    a[flat], b[flat], offset[flat] = 0.0, 0.0, 1.0
     normal = np.stack([a, b], axis=-1)
     return HalfPlanes(normal, offset)
 

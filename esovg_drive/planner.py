@@ -441,7 +441,7 @@ class PreparedObstacles:
         start_xy = as_point(start, "start")
         goal_xy = as_point(goal, "goal")
         if method != "vg":
-            direct = self.straight(start_xy, goal_xy, method, rho)
+            direct = _straight(self, start_xy, goal_xy, method, rho)
             if direct is not None:
                 return direct
         problem = self.problem
@@ -458,6 +458,7 @@ class PreparedObstacles:
         The obstacles reported as considered are those meeting the equilateral space at
         ``rho`` degrees (and the region), as ESOVG would have chosen them.
         """
+        _check_args(method, rho, 5.0)
         return _straight(self, as_point(start, "start"), as_point(goal, "goal"), method, rho)
 
 

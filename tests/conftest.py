@@ -14,6 +14,16 @@ from shapely.geometry import LineString, Point, Polygon
 sys.path.insert(0, str(Path(__file__).parent))
 
 
+def resolvable(x: float) -> float:
+    """A float coordinate, with those within 1e-9 of zero made zero.
+
+    Doubles cannot tell a point 1e-20 from a corner in a 10 m scene: the full visibility
+    graph then errs (it treats them as one point) where GEOS's exact predicates do not, so
+    property tests of "ESOVG equals VG" on float scenes keep coordinates resolvable.
+    """
+    return 0.0 if abs(x) < 1e-9 else x
+
+
 def union_is_exact(obstacles, union=None) -> bool:
     """Whether GEOS's union of the obstacles (or ``union``, computed from them) has no
     rounded vertices.
@@ -29,9 +39,7 @@ def union_is_exact(obstacles, union=None) -> bool:
         union = shapely.union_all(list(obstacles))
     coords = shapely.get_coordinates(union)
     inputs = {tuple(c) for c in shapely.get_coordinates(list(obstacles)).tolist()}
-    return all(
-        (x == round(x) and y == round(y)) or (x, y) in inputs for x, y in coords.tolist()
-    )
+    return all((x == round(x) and y == round(y)) or (x, y) in inputs for x, y in coords.tolist())
 
 
 def assert_valid_path(result, start, goal, obstacles, region=None) -> None:

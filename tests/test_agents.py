@@ -274,7 +274,9 @@ def test_a_swept_polygon_over_the_ego_falls_back_to_the_present_one() -> None:
     env.close()
 
 
-def test_a_wall_of_stopped_cars_makes_the_agent_brake_without_a_path() -> None:
+def test_a_wall_of_stopped_cars_makes_the_agent_brake_short_of_it() -> None:
+    # Every lane blocked 45 m ahead: no path leads past the wall. The ego's own lane still
+    # gives a target short of it (the ego follows what is ahead), and the agent brakes.
     env, u = empty_highway()
     ego = u.vehicle
     x_wall = ego.position[0] + 45.0
@@ -284,18 +286,37 @@ def test_a_wall_of_stopped_cars_makes_the_agent_brake_without_a_path() -> None:
     agent = planning_agent()
     agent.reset(env)
     action = agent.act(env)
-    report = agent.last
-    assert report.path_found is False
-    assert report.target is None
-    assert action[0] < 0.0  # braking
-    assert report.status != "found"
-    # and it keeps braking while it closes in
     for _ in range(10):
+        report = agent.last
+        # Any target lies before the wall's cars (5 m long): no path goes through it.
+        assert report.target is None or report.target[0] < x_wall - 2.5
+        assert report.path_found == (report.status == "found")
+        assert action[0] < 0.0 or ego.speed < 1e-6  # braking
         _, _, terminated, _, _ = env.step(action)
         assert not terminated
         action = agent.act(env)
-        assert not agent.last.path_found
-        assert action[0] < 0.0 or ego.speed < 1e-6
+    env.close()
+
+
+def test_a_close_leader_with_the_other_lanes_blocked_is_followed() -> None:
+    # A car 12 m ahead in the ego's lane (less than min_horizon_m free) and cars abreast
+    # in the other lanes: the ego's lane is still a target, short of the leader.
+    env, u = empty_highway()
+    ego = u.vehicle
+    x, y = (float(c) for c in ego.position)
+    add_vehicle(u, x + 12.0, y, speed=float(ego.speed))
+    for lane in u.road.network.graph["0"]["1"]:
+        s, lateral = lane.local_coordinates(np.array([x, y]))
+        if abs(lateral) > 1.0:  # another lane: a car abreast blocks it
+            add_vehicle(u, *lane.position(s, 0.0), speed=float(ego.speed))
+    agent = planning_agent()
+    agent.reset(env)
+    agent.act(env)
+    report = agent.last
+    assert report.status == "found"
+    assert report.target is not None
+    assert x < report.target[0] < x + 12.0
+    assert abs(report.target[1] - y) < 0.5  # in the ego's lane
     env.close()
 
 

@@ -73,34 +73,75 @@ CASES = [
     Case("empty-none", (1, 1), (4, 5), None, length=5.0, path=[(1, 1), (4, 5)]),
     # One box in the way: below it (1, -1), (3, -1) is sqrt2 + 2 + sqrt2; above it
     # (1, 2), (3, 2) is 2 sqrt5 + 2, longer.
-    Case("one-box", (0, 0), (4, 0), [box(1, -1, 3, 2)], length=2 * S2 + 2,
-         path=[(0, 0), (1, -1), (3, -1), (4, 0)]),
+    Case(
+        "one-box",
+        (0, 0),
+        (4, 0),
+        [box(1, -1, 3, 2)],
+        length=2 * S2 + 2,
+        path=[(0, 0), (1, -1), (3, -1), (4, 0)],
+    ),
     # An obstacle that does not block: straight line.
     Case("box-aside", (0, 0), (4, 0), [box(1, 1, 3, 2)], length=4.0, path=[(0, 0), (4, 0)]),
     # Start on the middle of the left edge of box(1,-1,3,1): along the edge to a corner
     # (1), over the top (2), down to the goal (sqrt2).
     Case("start-on-edge", (1, 0), (4, 0), [box(1, -1, 3, 1)], length=3 + S2),
     # Start on a vertex: along the top edge (2), then sqrt2.
-    Case("start-on-vertex", (1, 1), (4, 0), [box(1, -1, 3, 1)], length=2 + S2,
-         path=[(1, 1), (3, 1), (4, 0)]),
+    Case(
+        "start-on-vertex",
+        (1, 1),
+        (4, 0),
+        [box(1, -1, 3, 1)],
+        length=2 + S2,
+        path=[(1, 1), (3, 1), (4, 0)],
+    ),
     # Start on the edge facing the goal: straight away from the obstacle.
-    Case("start-on-edge-facing", (3, 0), (5, 0), [box(1, -1, 3, 1)], length=2.0,
-         path=[(3, 0), (5, 0)]),
+    Case(
+        "start-on-edge-facing",
+        (3, 0),
+        (5, 0),
+        [box(1, -1, 3, 1)],
+        length=2.0,
+        path=[(3, 0), (5, 0)],
+    ),
     # Start on a vertex, leaving diagonally away from the box.
-    Case("start-on-vertex-away", (3, 1), (5, 3), [box(1, -1, 3, 1)], length=math.sqrt(8),
-         path=[(3, 1), (5, 3)]),
+    Case(
+        "start-on-vertex-away",
+        (3, 1),
+        (5, 3),
+        [box(1, -1, 3, 1)],
+        length=math.sqrt(8),
+        path=[(3, 1), (5, 3)],
+    ),
     # Goal on an edge facing the start, goal on a vertex.
-    Case("goal-on-edge", (-2, 0), (1, 0), [box(1, -1, 3, 1)], length=3.0,
-         path=[(-2, 0), (1, 0)]),
-    Case("goal-on-vertex", (-2, 4), (1, 1), [box(1, -1, 3, 1)], length=math.sqrt(18),
-         path=[(-2, 4), (1, 1)]),
+    Case("goal-on-edge", (-2, 0), (1, 0), [box(1, -1, 3, 1)], length=3.0, path=[(-2, 0), (1, 0)]),
+    Case(
+        "goal-on-vertex",
+        (-2, 4),
+        (1, 1),
+        [box(1, -1, 3, 1)],
+        length=math.sqrt(18),
+        path=[(-2, 4), (1, 1)],
+    ),
     # Start and goal on the facing edges of two boxes.
-    Case("both-on-edges", (3, 0), (5, 0), [box(1, -1, 3, 1), box(5, -1, 7, 1)], length=2.0,
-         path=[(3, 0), (5, 0)]),
+    Case(
+        "both-on-edges",
+        (3, 0),
+        (5, 0),
+        [box(1, -1, 3, 1), box(5, -1, 7, 1)],
+        length=2.0,
+        path=[(3, 0), (5, 0)],
+    ),
     # Start on the reflex vertex (2, 2) inside the pocket of a U-shaped obstacle, leaving
     # through the pocket's opening: straight, sqrt(1 + 36).
-    Case("start-on-reflex-vertex", (2, 2), (3, 8), [U_OBSTACLE], length=math.sqrt(37),
-         path=[(2, 2), (3, 8)]),
+    Case(
+        "start-on-reflex-vertex",
+        (2, 2),
+        (3, 8),
+        [U_OBSTACLE],
+        length=math.sqrt(37),
+        path=[(2, 2), (3, 8)],
+    ),
     # From the pocket of the U to below it: up to (2, 6) (sqrt5), along the arm's top (2),
     # down the outer side (6), to the goal (sqrt13); the right side is the mirror image.
     Case("out-of-pocket", (3, 4), (3, -2), [U_OBSTACLE], length=S5 + 2 + 6 + math.sqrt(13)),
@@ -110,125 +151,306 @@ CASES = [
     Case("between-edges", (0, 0), (6, 0), [box(1, 0, 3, 1), box(3, -1, 5, 0)], length=6.0),
     # Two boxes sharing the edge y = 0, x in [1, 2]: a wall; the shared edge is no gap.
     # Around it: (1, +-2), (2, +-2): 2 sqrt5 + 1.
-    Case("shared-edge-wall", (0, 0), (3, 0), [box(1, -2, 2, 0), box(1, 0, 2, 2)],
-         length=2 * S5 + 1),
+    Case(
+        "shared-edge-wall", (0, 0), (3, 0), [box(1, -2, 2, 0), box(1, 0, 2, 2)], length=2 * S5 + 1
+    ),
     # Partly shared edge (x in [1.5, 2]): below via (1, -2), (2, -2) is 2 sqrt5 + 1; above
     # via (1.5, 2), (2.5, 2) is 2.5 + 1 + sqrt(4.25), longer.
-    Case("partly-shared-edge", (0, 0), (3, 0), [box(1, -2, 2, 0), box(1.5, 0, 2.5, 2)],
-         length=2 * S5 + 1, path=[(0, 0), (1, -2), (2, -2), (3, 0)]),
+    Case(
+        "partly-shared-edge",
+        (0, 0),
+        (3, 0),
+        [box(1, -2, 2, 0), box(1.5, 0, 2.5, 2)],
+        length=2 * S5 + 1,
+        path=[(0, 0), (1, -2), (2, -2), (3, 0)],
+    ),
     # Overlapping boxes act as their union: (1, 1), (3, 1) on the top, then straight to the
     # goal over the lower box's corner (4, 0): sqrt2 + 2 + sqrt5.
-    Case("overlap-union", (0, 0), (5, 0), [box(1, -1, 3, 1), box(2, -2, 4, 0)],
-         length=S2 + 2 + S5, path=[(0, 0), (1, 1), (3, 1), (5, 0)]),
+    Case(
+        "overlap-union",
+        (0, 0),
+        (5, 0),
+        [box(1, -1, 3, 1), box(2, -2, 4, 0)],
+        length=S2 + 2 + S5,
+        path=[(0, 0), (1, 1), (3, 1), (5, 0)],
+    ),
     # Corner-to-corner pinch: boxes touching only at (1, 1); the diagonal passes through.
-    Case("pinch-diagonal", (0, 2), (2, 0), [box(0, 0, 1, 1), box(1, 1, 2, 2)],
-         length=2 * S2, path=[(0, 2), (2, 0)]),
+    Case(
+        "pinch-diagonal",
+        (0, 2),
+        (2, 0),
+        [box(0, 0, 1, 1), box(1, 1, 2, 2)],
+        length=2 * S2,
+        path=[(0, 2), (2, 0)],
+    ),
     # Along the edges of two boxes touching at the pinch (2, 0).
     Case("pinch-along", (0, 0), (4, 0), [box(1, -1, 2, 0), box(2, 0, 3, 1)], length=4.0),
     # Four boxes whose corners touch, enclosing the cell around the goal: the pinch
     # (-1, 1) lets the diagonal through.
-    Case("pinch-ring", (-3, 3), (0, 0),
-         [box(-3, -1, -1, 1), box(1, -1, 3, 1), box(-1, 1, 1, 3), box(-1, -3, 1, -1)],
-         length=3 * S2, path=[(-3, 3), (0, 0)]),
+    Case(
+        "pinch-ring",
+        (-3, 3),
+        (0, 0),
+        [box(-3, -1, -1, 1), box(1, -1, 3, 1), box(-1, 1, 1, 3), box(-1, -3, 1, -1)],
+        length=3 * S2,
+        path=[(-3, 3), (0, 0)],
+    ),
     # Touching boxes sharing edges around the goal: a closed ring, no path.
-    Case("touching-ring", (-2, 3), (3, 3),
-         [box(0, 0, 6, 1), box(0, 5, 6, 6), box(0, 1, 1, 5), box(5, 1, 6, 5)],
-         status=PlanStatus.NO_PATH),
+    Case(
+        "touching-ring",
+        (-2, 3),
+        (3, 3),
+        [box(0, 0, 6, 1), box(0, 5, 6, 6), box(0, 1, 1, 5), box(5, 1, 6, 5)],
+        status=PlanStatus.NO_PATH,
+    ),
     # Overlapping boxes forming a ring around the goal: no path.
-    Case("overlapping-ring", (-2, 3), (3, 3),
-         [box(0, 0, 6, 1), box(0, 5, 6, 6), box(0, 0, 1, 6), box(5, 0, 6, 6)],
-         status=PlanStatus.NO_PATH),
+    Case(
+        "overlapping-ring",
+        (-2, 3),
+        (3, 3),
+        [box(0, 0, 6, 1), box(0, 5, 6, 6), box(0, 0, 1, 6), box(5, 0, 6, 6)],
+        status=PlanStatus.NO_PATH,
+    ),
     # Goal in the hole of a ring-shaped obstacle: no path.
     Case("ring-obstacle", (0, 0), (5, 5), [RING_OBSTACLE], status=PlanStatus.NO_PATH),
     # Region: slalom in a corridor y in [0, 2]; both boxes cross the corridor's edges.
     # Over the first at y = 1.5 and under the second at y = 0.5:
     # sqrt(4 + .25) + 2 + sqrt2 + 2 + sqrt(1 + .25).
-    Case("corridor-slalom", (1, 1), (9, 1), [box(3, -3, 5, 1.5), box(6, 0.5, 8, 5)],
-         region=CORRIDOR, length=math.sqrt(4.25) + 2 + S2 + 2 + math.sqrt(1.25),
-         path=[(1, 1), (3, 1.5), (5, 1.5), (6, 0.5), (8, 0.5), (9, 1)]),
+    Case(
+        "corridor-slalom",
+        (1, 1),
+        (9, 1),
+        [box(3, -3, 5, 1.5), box(6, 0.5, 8, 5)],
+        region=CORRIDOR,
+        length=math.sqrt(4.25) + 2 + S2 + 2 + math.sqrt(1.25),
+        path=[(1, 1), (3, 1.5), (5, 1.5), (6, 0.5), (8, 0.5), (9, 1)],
+    ),
     # An obstacle wholly outside the region does not matter.
-    Case("obstacle-outside-region", (1, 1), (9, 1), [box(4, 3, 6, 5)], region=CORRIDOR,
-         length=8.0, path=[(1, 1), (9, 1)]),
+    Case(
+        "obstacle-outside-region",
+        (1, 1),
+        (9, 1),
+        [box(4, 3, 6, 5)],
+        region=CORRIDOR,
+        length=8.0,
+        path=[(1, 1), (9, 1)],
+    ),
     # Region with a hole: around the hole's corners (3, 7), (7, 7) (or the mirror image):
     # 2 sqrt8 + 4.
     Case("region-hole", (1, 5), (9, 5), [], region=HOLED, length=4 + 4 * S2),
     # L-shaped region: bend at the reflex vertex (8, 2): sqrt50 twice.
-    Case("region-L", (1, 1), (9, 9), [], region=L_REGION, length=2 * math.sqrt(50),
-         path=[(1, 1), (8, 2), (9, 9)]),
+    Case(
+        "region-L",
+        (1, 1),
+        (9, 9),
+        [],
+        region=L_REGION,
+        length=2 * math.sqrt(50),
+        path=[(1, 1), (8, 2), (9, 9)],
+    ),
     # U-shaped region: bend at both reflex vertices (3, 3), (7, 3): 2 sqrt40 + 4.
-    Case("region-U", (1, 9), (9, 9), [], region=U_REGION, length=2 * math.sqrt(40) + 4,
-         path=[(1, 9), (3, 3), (7, 3), (9, 9)]),
+    Case(
+        "region-U",
+        (1, 9),
+        (9, 9),
+        [],
+        region=U_REGION,
+        length=2 * math.sqrt(40) + 4,
+        path=[(1, 9), (3, 3), (7, 3), (9, 9)],
+    ),
     # An obstacle flush with the top edge of the region only: under it, 2 sqrt10 + 2.
-    Case("flush-one-side", (1, 2), (9, 2), [box(4, 1, 6, 4)], region=box(0, 0, 10, 4),
-         length=2 * math.sqrt(10) + 2, path=[(1, 2), (4, 1), (6, 1), (9, 2)]),
+    Case(
+        "flush-one-side",
+        (1, 2),
+        (9, 2),
+        [box(4, 1, 6, 4)],
+        region=box(0, 0, 10, 4),
+        length=2 * math.sqrt(10) + 2,
+        path=[(1, 2), (4, 1), (6, 1), (9, 2)],
+    ),
     # An obstacle flush with both edges of the region: the zero-width gaps along the
     # region's edges are not passable.
-    Case("flush-closes-gap", (1, 2), (9, 2), [box(4, 0, 6, 4)], region=box(0, 0, 10, 4),
-         status=PlanStatus.NO_PATH),
+    Case(
+        "flush-closes-gap",
+        (1, 2),
+        (9, 2),
+        [box(4, 0, 6, 4)],
+        region=box(0, 0, 10, 4),
+        status=PlanStatus.NO_PATH,
+    ),
     # Two touching obstacles, each flush with one edge: closed as well.
-    Case("flush-touching-pair", (1, 2), (9, 2), [box(4, 0, 6, 2), box(4, 2, 6, 4)],
-         region=box(0, 0, 10, 4), status=PlanStatus.NO_PATH),
+    Case(
+        "flush-touching-pair",
+        (1, 2),
+        (9, 2),
+        [box(4, 0, 6, 2), box(4, 2, 6, 4)],
+        region=box(0, 0, 10, 4),
+        status=PlanStatus.NO_PATH,
+    ),
     # From the region's edge next to an obstacle flush with it, around the obstacle (not
     # along the zero-width gap under it): up to (2, 2) (sqrt5), over it (4), down (sqrt5).
-    Case("flush-around", (1, 0), (7, 0), [box(2, 0, 6, 2)], region=box(0, 0, 10, 4),
-         length=2 * S5 + 4, path=[(1, 0), (2, 2), (6, 2), (7, 0)]),
+    Case(
+        "flush-around",
+        (1, 0),
+        (7, 0),
+        [box(2, 0, 6, 2)],
+        region=box(0, 0, 10, 4),
+        length=2 * S5 + 4,
+        path=[(1, 0), (2, 2), (6, 2), (7, 0)],
+    ),
     # Start and goal both on the zero-width gap where an obstacle's edge lies on the
     # region's edge: the gap belongs to the obstacle (no free space touches them).
-    Case("endpoints-in-flush-gap", (3, 0), (5, 0), [box(2, 0, 6, 2)], region=box(0, 0, 10, 4),
-         status=PlanStatus.START_IN_OBSTACLE, reversed_status=PlanStatus.START_IN_OBSTACLE),
+    Case(
+        "endpoints-in-flush-gap",
+        (3, 0),
+        (5, 0),
+        [box(2, 0, 6, 2)],
+        region=box(0, 0, 10, 4),
+        status=PlanStatus.START_IN_OBSTACLE,
+        reversed_status=PlanStatus.START_IN_OBSTACLE,
+    ),
     # The same round the corner of the region: box(0,0,3,2) fills the corner of
     # box(0,0,5,3); (1, 0) and (0, 1) lie on the gaps along the two edges. (The straight
     # segment between them crosses the obstacle's interior.)
-    Case("endpoints-in-corner-gap", (1, 0), (0, 1), [box(0, 0, 3, 2)], region=box(0, 0, 5, 3),
-         status=PlanStatus.START_IN_OBSTACLE, reversed_status=PlanStatus.START_IN_OBSTACLE),
+    Case(
+        "endpoints-in-corner-gap",
+        (1, 0),
+        (0, 1),
+        [box(0, 0, 3, 2)],
+        region=box(0, 0, 5, 3),
+        status=PlanStatus.START_IN_OBSTACLE,
+        reversed_status=PlanStatus.START_IN_OBSTACLE,
+    ),
     # A wall across the corridor region: no path.
-    Case("wall-across-corridor", (1, 1), (9, 1), [box(4, -1, 6, 5)], region=CORRIDOR,
-         status=PlanStatus.NO_PATH),
+    Case(
+        "wall-across-corridor",
+        (1, 1),
+        (9, 1),
+        [box(4, -1, 6, 5)],
+        region=CORRIDOR,
+        status=PlanStatus.NO_PATH,
+    ),
     # A diamond touching the region's edges at single points (5, 0) and (5, 4): the pinch
     # (5, 4) is passable, sqrt(16 + .25) twice.
-    Case("region-pinch", (1, 3.5), (9, 3.5), [Polygon([(5, 0), (6, 2), (5, 4), (4, 2)])],
-         region=box(0, 0, 10, 4), length=2 * math.sqrt(16.25),
-         path=[(1, 3.5), (5, 4), (9, 3.5)]),
+    Case(
+        "region-pinch",
+        (1, 3.5),
+        (9, 3.5),
+        [Polygon([(5, 0), (6, 2), (5, 4), (4, 2)])],
+        region=box(0, 0, 10, 4),
+        length=2 * math.sqrt(16.25),
+        path=[(1, 3.5), (5, 4), (9, 3.5)],
+    ),
     # Region made of two squares touching at the corner (2, 2): through the pinch.
-    Case("region-multipolygon-pinch", (1, 1), (3, 3), [],
-         region=MultiPolygon([box(0, 0, 2, 2), box(2, 2, 4, 4)]), length=2 * S2,
-         path=[(1, 1), (3, 3)]),
+    Case(
+        "region-multipolygon-pinch",
+        (1, 1),
+        (3, 3),
+        [],
+        region=MultiPolygon([box(0, 0, 2, 2), box(2, 2, 4, 4)]),
+        length=2 * S2,
+        path=[(1, 1), (3, 3)],
+    ),
     # Region made of two separate squares: no path between them.
-    Case("region-disjoint", (1, 1), (4, 4), [],
-         region=MultiPolygon([box(0, 0, 2, 2), box(3, 3, 5, 5)]), status=PlanStatus.NO_PATH),
+    Case(
+        "region-disjoint",
+        (1, 1),
+        (4, 4),
+        [],
+        region=MultiPolygon([box(0, 0, 2, 2), box(3, 3, 5, 5)]),
+        status=PlanStatus.NO_PATH,
+    ),
     # Endpoints not free.
-    Case("start-in-obstacle", (2, 0), (5, 0), [box(1, -1, 3, 1)],
-         status=PlanStatus.START_IN_OBSTACLE),
-    Case("goal-in-obstacle", (-1, 0), (2, 0.5), [box(1, -1, 3, 1)],
-         status=PlanStatus.GOAL_IN_OBSTACLE),
+    Case(
+        "start-in-obstacle", (2, 0), (5, 0), [box(1, -1, 3, 1)], status=PlanStatus.START_IN_OBSTACLE
+    ),
+    Case(
+        "goal-in-obstacle",
+        (-1, 0),
+        (2, 0.5),
+        [box(1, -1, 3, 1)],
+        status=PlanStatus.GOAL_IN_OBSTACLE,
+    ),
     # On the shared edge of two touching boxes: inside their union.
-    Case("start-on-shared-edge", (1.5, 0), (5, 0), [box(1, -2, 2, 0), box(1, 0, 2, 2)],
-         status=PlanStatus.START_IN_OBSTACLE),
+    Case(
+        "start-on-shared-edge",
+        (1.5, 0),
+        (5, 0),
+        [box(1, -2, 2, 0), box(1, 0, 2, 2)],
+        status=PlanStatus.START_IN_OBSTACLE,
+    ),
     # Inside the overlap of two obstacles, and inside one obstacle under another's vertex.
-    Case("start-in-overlap", (2.5, -0.5), (6, 0), [box(1, -1, 3, 1), box(2, -2, 4, 0)],
-         status=PlanStatus.START_IN_OBSTACLE),
-    Case("start-outside-region", (-1, 1), (9, 1), [], region=CORRIDOR,
-         status=PlanStatus.START_OUTSIDE_REGION),
-    Case("goal-outside-region", (1, 1), (9, 3), [], region=CORRIDOR,
-         status=PlanStatus.GOAL_OUTSIDE_REGION),
-    Case("start-in-region-hole", (5, 5), (1, 1), [], region=HOLED,
-         status=PlanStatus.START_OUTSIDE_REGION),
+    Case(
+        "start-in-overlap",
+        (2.5, -0.5),
+        (6, 0),
+        [box(1, -1, 3, 1), box(2, -2, 4, 0)],
+        status=PlanStatus.START_IN_OBSTACLE,
+    ),
+    Case(
+        "start-outside-region",
+        (-1, 1),
+        (9, 1),
+        [],
+        region=CORRIDOR,
+        status=PlanStatus.START_OUTSIDE_REGION,
+    ),
+    Case(
+        "goal-outside-region",
+        (1, 1),
+        (9, 3),
+        [],
+        region=CORRIDOR,
+        status=PlanStatus.GOAL_OUTSIDE_REGION,
+    ),
+    Case(
+        "start-in-region-hole",
+        (5, 5),
+        (1, 1),
+        [],
+        region=HOLED,
+        status=PlanStatus.START_OUTSIDE_REGION,
+    ),
     # The region check comes first: a start inside an obstacle outside the region.
-    Case("start-in-obstacle-outside-region", (-2, 1), (9, 1), [box(-3, 0, -1, 2)],
-         region=CORRIDOR, status=PlanStatus.START_OUTSIDE_REGION),
+    Case(
+        "start-in-obstacle-outside-region",
+        (-2, 1),
+        (9, 1),
+        [box(-3, 0, -1, 2)],
+        region=CORRIDOR,
+        status=PlanStatus.START_OUTSIDE_REGION,
+    ),
     # Start outside the region and goal in an obstacle: the start is reported; reversed,
     # the start (now in the obstacle) is reported.
-    Case("start-outside-goal-in-obstacle", (-1, 1), (5, 1), [box(4, 0.5, 6, 1.5)],
-         region=CORRIDOR, status=PlanStatus.START_OUTSIDE_REGION,
-         reversed_status=PlanStatus.START_IN_OBSTACLE),
+    Case(
+        "start-outside-goal-in-obstacle",
+        (-1, 1),
+        (5, 1),
+        [box(4, 0.5, 6, 1.5)],
+        region=CORRIDOR,
+        status=PlanStatus.START_OUTSIDE_REGION,
+        reversed_status=PlanStatus.START_IN_OBSTACLE,
+    ),
     # start == goal.
     Case("same-point", (2, 2), (2, 2), [box(3, 3, 4, 4)], length=0.0),
     Case("same-point-on-boundary", (3, 3.5), (3, 3.5), [box(3, 3, 4, 4)], length=0.0),
-    Case("same-point-in-obstacle", (3.5, 3.5), (3.5, 3.5), [box(3, 3, 4, 4)],
-         status=PlanStatus.START_IN_OBSTACLE, reversed_status=PlanStatus.START_IN_OBSTACLE),
-    Case("same-point-outside-region", (5, 5), (5, 5), [], region=CORRIDOR,
-         status=PlanStatus.START_OUTSIDE_REGION,
-         reversed_status=PlanStatus.START_OUTSIDE_REGION),
+    Case(
+        "same-point-in-obstacle",
+        (3.5, 3.5),
+        (3.5, 3.5),
+        [box(3, 3, 4, 4)],
+        status=PlanStatus.START_IN_OBSTACLE,
+        reversed_status=PlanStatus.START_IN_OBSTACLE,
+    ),
+    Case(
+        "same-point-outside-region",
+        (5, 5),
+        (5, 5),
+        [],
+        region=CORRIDOR,
+        status=PlanStatus.START_OUTSIDE_REGION,
+        reversed_status=PlanStatus.START_OUTSIDE_REGION,
+    ),
 ]
 
 RUNS = [
@@ -273,8 +495,14 @@ def _check_common(result, method: str, obstacles) -> None:
     timings = result.timings
     for name in ("prepare_s", "filter_s", "graph_s", "search_s", "validate_s"):
         assert getattr(timings, name) >= 0.0
-    assert math.isclose(timings.total_s, timings.prepare_s + timings.filter_s + timings.graph_s
-                        + timings.search_s + timings.validate_s)
+    assert math.isclose(
+        timings.total_s,
+        timings.prepare_s
+        + timings.filter_s
+        + timings.graph_s
+        + timings.search_s
+        + timings.validate_s,
+    )
 
 
 @pytest.mark.parametrize(("case", "method", "rev"), RUNS)
@@ -327,9 +555,7 @@ def test_obstacles_on_region_edge_are_considered(method: str) -> None:
     assert result.found
     expected = math.sqrt(1.25) + 4 + math.sqrt(4.09) + math.sqrt(1.04)
     assert math.isclose(result.length, expected, rel_tol=1e-12)
-    np.testing.assert_array_equal(
-        result.path, [(1, 1), (2, 1.5), (6, 1.5), (8, 1.2), (9, 1)]
-    )
+    np.testing.assert_array_equal(result.path, [(1, 1), (2, 1.5), (6, 1.5), (8, 1.2), (9, 1)])
     considered = set(result.considered_indices.tolist())
     assert {0, 2, 3} <= considered
     assert result.considered == len(considered)
@@ -450,9 +676,7 @@ def test_equilateral_space_corners() -> None:
     # rho = 30 on a vertical base of length 4: offset 2 tan(30) along the normal (-dy, dx).
     corners = equilateral_space(np.array([1.0, 1.0]), np.array([1.0, 5.0]), 30.0)
     off = 2 * math.tan(math.radians(30))
-    np.testing.assert_allclose(
-        corners, [[1, 1], [1 - off, 3], [1, 5], [1 + off, 3]], atol=1e-12
-    )
+    np.testing.assert_allclose(corners, [[1, 1], [1 - off, 3], [1, 5], [1 + off, 3]], atol=1e-12)
 
 
 @pytest.mark.parametrize("method", METHODS)

@@ -403,8 +403,12 @@ def test_boxes_overlap_broadcasts_over_times_and_vehicles() -> None:
     from esovg_drive.cspace import boxes_overlap
 
     ego = np.column_stack([np.arange(5.0) * 2.0, np.zeros(5)])  # (T, 2): driving along +x
-    others = np.stack([np.column_stack([np.full(5, 8.0), np.zeros(5)]),  # stands at x = 8
-                       np.column_stack([np.zeros(5), np.full(5, 10.0)])])  # far to the side
+    others = np.stack(
+        [
+            np.column_stack([np.full(5, 8.0), np.zeros(5)]),  # stands at x = 8
+            np.column_stack([np.zeros(5), np.full(5, 10.0)]),
+        ]
+    )  # far to the side
     size = np.array([4.0, 2.0])
     overlap = boxes_overlap(ego[None], np.zeros((1, 5)), size, others, np.zeros((2, 5)), size)
     assert overlap.shape == (2, 5)

@@ -58,10 +58,34 @@ def test_invalid_input_error_is_a_value_error() -> None:
 
 @pytest.mark.parametrize(
     "value",
-    [(NAN, 0.0), (0.0, INF), (-INF, 1.0), (0, 0, 0), [1.0], [[0, 0]], 5.0, None, "ab", (1j, 0),
-     np.zeros((2, 1)), ()],
-    ids=["nan", "inf", "-inf", "len3", "len1", "nested", "scalar", "none", "str", "complex",
-         "col", "empty"],
+    [
+        (NAN, 0.0),
+        (0.0, INF),
+        (-INF, 1.0),
+        (0, 0, 0),
+        [1.0],
+        [[0, 0]],
+        5.0,
+        None,
+        "ab",
+        (1j, 0),
+        np.zeros((2, 1)),
+        (),
+    ],
+    ids=[
+        "nan",
+        "inf",
+        "-inf",
+        "len3",
+        "len1",
+        "nested",
+        "scalar",
+        "none",
+        "str",
+        "complex",
+        "col",
+        "empty",
+    ],
 )
 @pytest.mark.parametrize("name", ["start", "goal"])
 def test_bad_points(name: str, value) -> None:
@@ -94,10 +118,30 @@ def test_bad_points(name: str, value) -> None:
         BOWTIE,
         [[0, 0], [1, 0], [2, 0]],  # collinear: zero area
     ],
-    ids=["nan", "inf", "nan-shapely", "inf-shapely", "2-vertices", "2-distinct-closed",
-         "2-distinct-repeated", "Nx3", "Nx3-list", "1d", "ragged", "none", "str", "point",
-         "line", "ring", "multipoint", "collection", "empty", "bowtie", "bowtie-array",
-         "collinear"],
+    ids=[
+        "nan",
+        "inf",
+        "nan-shapely",
+        "inf-shapely",
+        "2-vertices",
+        "2-distinct-closed",
+        "2-distinct-repeated",
+        "Nx3",
+        "Nx3-list",
+        "1d",
+        "ragged",
+        "none",
+        "str",
+        "point",
+        "line",
+        "ring",
+        "multipoint",
+        "collection",
+        "empty",
+        "bowtie",
+        "bowtie-array",
+        "collinear",
+    ],
 )
 def test_bad_obstacle_is_named_by_index(bad) -> None:
     _raises("obstacles[1]", obstacles=[BOX, bad])
@@ -133,9 +177,7 @@ def test_bad_region(region) -> None:
     _raises("region", region=region)
 
 
-@pytest.mark.parametrize(
-    "rho", [0, 0.0, 90, 90.0, -5, 100, NAN, INF, -INF, "20", None, True, [20]]
-)
+@pytest.mark.parametrize("rho", [0, 0.0, 90, 90.0, -5, 100, NAN, INF, -INF, "20", None, True, [20]])
 def test_bad_rho(rho) -> None:
     _raises("rho", rho=rho)
 
@@ -196,8 +238,14 @@ def test_obstacle_spellings_agree(method: str) -> None:
 def test_non_convex_obstacle_spellings_agree(method: str) -> None:
     # A U open to the top; from inside its pocket to below it (see test_cases.py).
     u = np.array([(0, 0), (6, 0), (6, 6), (4, 6), (4, 2), (2, 2), (2, 6), (0, 6)], float)
-    spellings = [Polygon(u), Polygon(u[::-1]), u, u[::-1], np.vstack([u, u[:1]]),
-                 np.roll(u, 3, axis=0)]
+    spellings = [
+        Polygon(u),
+        Polygon(u[::-1]),
+        u,
+        u[::-1],
+        np.vstack([u, u[:1]]),
+        np.roll(u, 3, axis=0),
+    ]
     results = [plan((3, 4), (3, -2), [s], method=method) for s in spellings]
     expected = math.sqrt(5) + 2 + 6 + math.sqrt(13)
     for result in results:
@@ -208,14 +256,21 @@ def test_non_convex_obstacle_spellings_agree(method: str) -> None:
 @pytest.mark.parametrize("method", METHODS)
 def test_point_spellings_agree(method: str) -> None:
     expected = plan((0, 0), (4, 0), [BOX], method=method)
-    for start, goal in [([0, 0], [4, 0]), (np.array([0, 0]), np.array([4.0, 0.0])),
-                        ((np.int64(0), np.float32(0)), (4.0, 0)), (np.zeros(2), (4, 0.0))]:
+    for start, goal in [
+        ([0, 0], [4, 0]),
+        (np.array([0, 0]), np.array([4.0, 0.0])),
+        ((np.int64(0), np.float32(0)), (4.0, 0)),
+        (np.zeros(2), (4, 0.0)),
+    ]:
         assert _signature(plan(start, goal, [BOX], method=method)) == _signature(expected)
 
 
 @pytest.mark.parametrize("method", METHODS)
-@pytest.mark.parametrize("empty", [[], (), None, np.zeros((0,)), iter([])],
-                         ids=["list", "tuple", "none", "array", "iterator"])
+@pytest.mark.parametrize(
+    "empty",
+    [[], (), None, np.zeros((0,)), iter([])],
+    ids=["list", "tuple", "none", "array", "iterator"],
+)
 def test_empty_obstacles(method: str, empty) -> None:
     result = plan((0, 0), (3, 4), empty, method=method)
     assert result.status is PlanStatus.FOUND
@@ -234,8 +289,9 @@ def test_generator_of_obstacles(method: str) -> None:
     assert _signature(result) == _signature(expected)
     assert result.total == 3
     assert result.considered_indices.tolist() == expected.considered_indices.tolist()
-    mapped = plan((0, 0), (8, 0), map(lambda b: np.asarray(b.exterior.coords), boxes),
-                  method=method)
+    mapped = plan(
+        (0, 0), (8, 0), map(lambda b: np.asarray(b.exterior.coords), boxes), method=method
+    )
     assert _signature(mapped) == _signature(expected)
 
 

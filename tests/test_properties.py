@@ -11,7 +11,7 @@ import math
 
 import numpy as np
 import shapely
-from conftest import assert_valid_path, union_is_exact
+from conftest import assert_valid_path, resolvable, union_is_exact
 from hypothesis import HealthCheck, assume, event, given, settings
 from hypothesis import strategies as st
 from shapely.affinity import affine_transform
@@ -67,11 +67,12 @@ def grid_star(draw) -> Polygon:
 
 @st.composite
 def float_convex(draw) -> Polygon:
-    cx = draw(st.floats(0, GRID, allow_nan=False))
-    cy = draw(st.floats(0, GRID, allow_nan=False))
+    cx = draw(st.floats(0, GRID, allow_nan=False).map(resolvable))
+    cy = draw(st.floats(0, GRID, allow_nan=False).map(resolvable))
+    offset = st.floats(-3, 3, allow_nan=False).map(resolvable)
     pts = draw(
         st.lists(
-            st.tuples(st.floats(-3, 3, allow_nan=False), st.floats(-3, 3, allow_nan=False)),
+            st.tuples(offset, offset),
             min_size=3,
             max_size=7,
         )
@@ -94,11 +95,18 @@ def walled_fields(draw) -> list[Polygon]:
     obstacles = draw(dense_fields)
     if draw(st.integers(0, 3)):
         x0 = draw(st.integers(5, 10))
-        wall = box(x0, draw(st.integers(-6, 6)), x0 + draw(st.integers(1, 2)),
-                   draw(st.integers(10, GRID + 6)))
+        wall = box(
+            x0,
+            draw(st.integers(-6, 6)),
+            x0 + draw(st.integers(1, 2)),
+            draw(st.integers(10, GRID + 6)),
+        )
         obstacles.insert(draw(st.integers(0, len(obstacles))), wall)
     return obstacles
+
+
 float_fields = st.lists(float_convex(), min_size=0, max_size=6)
+float_coordinate = st.floats(-2, GRID + 2).map(resolvable)
 
 
 @st.composite
@@ -138,8 +146,7 @@ def _check_found(result, start, goal, obstacles, region) -> None:
 
 def _compare_methods(start, goal, obstacles, region, rho, rho_step) -> None:
     vg = plan(start, goal, obstacles, method="vg", region=region)
-    esovg = plan(start, goal, obstacles, method="esovg", rho=rho, rho_step=rho_step,
-                 region=region)
+    esovg = plan(start, goal, obstacles, method="esovg", rho=rho, rho_step=rho_step, region=region)
     add = plan(start, goal, obstacles, method="esovg-add", rho=rho, region=region)
     event(f"status: {vg.status.value}")
     event(f"esovg widened: {esovg.widenings > 0}")
@@ -163,8 +170,9 @@ def _compare_methods(start, goal, obstacles, region, rho, rho_step) -> None:
             assert vg.considered == vg.total
             assert vg.considered_indices.tolist() == list(range(len(obstacles)))
             # Every obstacle meeting the initial equilateral space is considered.
-            space = Polygon(equilateral_space(np.asarray(start, float), np.asarray(goal, float),
-                                              rho))
+            space = Polygon(
+                equilateral_space(np.asarray(start, float), np.asarray(goal, float), rho)
+            )
             meets = {k for k, o in enumerate(obstacles) if o.intersects(space)}
             for result in (esovg, add):
                 assert meets <= set(result.considered_indices.tolist())
@@ -200,8 +208,12 @@ def test_esovg_equals_vg_across_dense_field(obstacles, region, y0, y1, rho, rho_
 @settings(max_examples=200, **SETTINGS)
 @given(
     obstacles=float_fields,
-    start=st.tuples(st.floats(-2, GRID + 2), st.floats(-2, GRID + 2)),
-    goal=st.tuples(st.floats(-2, GRID + 2), st.floats(-2, GRID + 2)),
+    start=st.tuples(
+        st.floats(-2, GRID + 2).map(resolvable), st.floats(-2, GRID + 2).map(resolvable)
+    ),
+    goal=st.tuples(
+        st.floats(-2, GRID + 2).map(resolvable), st.floats(-2, GRID + 2).map(resolvable)
+    ),
     rho=st.floats(5, 60),
     rho_step=st.floats(1, 20),
 )
@@ -277,8 +289,13 @@ def test_removing_an_obstacle_never_lengthens(obstacles, start, goal) -> None:
 
 
 @settings(max_examples=100, **SETTINGS)
-@given(obstacles=grid_fields, region=grid_region(), start=point, goal=point,
-       method=st.sampled_from(METHODS))
+@given(
+    obstacles=grid_fields,
+    region=grid_region(),
+    start=point,
+    goal=point,
+    method=st.sampled_from(METHODS),
+)
 def test_reversal_symmetry(obstacles, region, start, goal, method) -> None:
     forward = plan(start, goal, obstacles, method=method, region=region)
     backward = plan(goal, start, obstacles, method=method, region=region)

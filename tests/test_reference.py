@@ -32,8 +32,9 @@ def _grid_obstacle(rng: np.random.Generator) -> Polygon:
         for _ in range(20):
             d = rng.integers(-3, 4, (2, 2))
             if d[0, 0] * d[1, 1] - d[0, 1] * d[1, 0] != 0:
-                return Polygon([(x0, y0), (x0 + d[0, 0], y0 + d[0, 1]),
-                                (x0 + d[1, 0], y0 + d[1, 1])])
+                return Polygon(
+                    [(x0, y0), (x0 + d[0, 0], y0 + d[0, 1]), (x0 + d[1, 0], y0 + d[1, 1])]
+                )
         return box(x0, y0, x0 + 1, y0 + 1)
     for _ in range(20):
         offsets = rng.integers(-3, 4, (int(rng.integers(4, 8)), 2))
@@ -59,14 +60,22 @@ def _grid_region(rng: np.random.Generator):
     region = box(-1, -1, GRID + 1, GRID + 1)
     cuts = []
     for _ in range(int(rng.integers(0, 3))):  # notches across the outline
-        a, w, depth = int(rng.integers(0, GRID - 2)), int(rng.integers(1, 4)), int(
-            rng.integers(1, 5)
+        a, w, depth = (
+            int(rng.integers(0, GRID - 2)),
+            int(rng.integers(1, 4)),
+            int(rng.integers(1, 5)),
         )
         side = int(rng.integers(4))
         lo, hi = -2, -1 + depth
         top, far = GRID + 1 - depth, GRID + 2
-        cuts.append([box(a, lo, a + w, hi), box(a, top, a + w, far),
-                     box(lo, a, hi, a + w), box(top, a, far, a + w)][side])
+        cuts.append(
+            [
+                box(a, lo, a + w, hi),
+                box(a, top, a + w, far),
+                box(lo, a, hi, a + w),
+                box(top, a, far, a + w),
+            ][side]
+        )
     for _ in range(int(rng.integers(0, 3))):  # holes
         x0, y0 = (int(v) for v in rng.integers(0, GRID - 1, 2))
         cuts.append(box(x0, y0, x0 + int(rng.integers(1, 3)), y0 + int(rng.integers(1, 3))))
@@ -107,8 +116,9 @@ def _check(start, goal, obstacles, region, seed: int) -> None:
     rho = float(rng.uniform(5, 60))
     rho_step = float(rng.uniform(1, 20))
     for method in METHODS:
-        result = plan(start, goal, obstacles, method=method, rho=rho, rho_step=rho_step,
-                      region=region)
+        result = plan(
+            start, goal, obstacles, method=method, rho=rho, rho_step=rho_step, region=region
+        )
         assert result.status.value == ref_status, method
         if ref_status == "found":
             assert math.isclose(result.length, ref_length, rel_tol=1e-9, abs_tol=1e-12), method

@@ -30,8 +30,9 @@ the discrete-action lane-change term, which a continuous action does not have.
 
 Episode End
 -----------
-Terminated on a collision, or when the ego's footprint leaves the drivable area by more
-than ``offroad_tolerance_m`` (config), or for ``Merge`` past the merge zone (x > 370 m).
+Terminated on a collision, or when the ego's footprint leaves the road surface (the lanes,
+with the inner corners of junctions flared) by more than ``offroad_tolerance_m`` (config),
+or for ``Merge`` past the merge zone (x > 370 m).
 Truncated after ``duration`` seconds (highway 40 s, merge 20 s, roundabout 11 s; config).
 
 Version History
@@ -53,7 +54,14 @@ from highway_env.vehicle.controller import ControlledVehicle
 from shapely.geometry import MultiPolygon, Polygon
 
 from esovg_drive.cspace import Boxes
-from esovg_drive.sim.road import LaneIndex, Target, drivable_area, lane_centerline, route_targets
+from esovg_drive.sim.road import (
+    LaneIndex,
+    Target,
+    drivable_area,
+    junction_flares,
+    lane_centerline,
+    route_targets,
+)
 
 #: Config keys this package adds to highway-env's.
 EXTRA_CONFIG = {
@@ -110,18 +118,29 @@ class _ReplanningMixin:
         super()._reset()  # type: ignore[misc]
         self._drivable = drivable_area(self.road.network)
         shapely.prepare(self._drivable)
+        flares = junction_flares(self.road.network)
+        self._road_surface = (
+            shapely.union_all([self._drivable, *flares]) if flares else self._drivable
+        )
+        shapely.prepare(self._road_surface)
 
     @property
     def drivable(self) -> Polygon | MultiPolygon:
-        """The whole road surface of the current episode (world frame)."""
+        """The lanes' surface of the current episode (world frame): where to plan."""
         return self._drivable
 
+    @property
+    def road_surface(self) -> Polygon | MultiPolygon:
+        """The lanes' surface with the junctions' inner corners flared
+        (:func:`~esovg_drive.sim.road.junction_flares`): what the ego may not leave."""
+        return self._road_surface
+
     def ego_offroad(self) -> bool:
-        """Whether the ego's footprint leaves the drivable area (beyond the tolerance)."""
+        """Whether the ego's footprint leaves the road surface (beyond the tolerance)."""
         footprint = Polygon(self.vehicle.polygon()[:-1])
         tol = float(self.config["offroad_tolerance_m"])
         shrunk = footprint.buffer(-tol, join_style="mitre") if tol > 0 else footprint
-        return not bool(self._drivable.covers(shrunk))
+        return not bool(self._road_surface.covers(shrunk))
 
     # -- what a planner needs ----------------------------------------------------------------
     def _others(self) -> list[Any]:

@@ -47,8 +47,6 @@ def drivable_area(
     min_hole_m2: float = 1.0,
     junction_m: float = 2.0,
     fillet_m: float = 1.5,
-    flare_m: float = 6.0,
-    flare_angle_deg: float = 10.0,
 ) -> Polygon | MultiPolygon:
     """Union of every lane of a highway-env ``RoadNetwork``.
 
@@ -60,9 +58,7 @@ def drivable_area(
     meet at an angle traffic cuts the corner (highway-env's own drivers do, by up to a metre
     at a roundabout's entries): a morphological closing of ``fillet_m`` welds the slivers and
     rounds such inner corners, and holes smaller than ``min_hole_m2`` are dropped (the real
-    holes, such as a roundabout's central island, are far larger). Where a lane turns
-    into the next by more than ``flare_angle_deg`` (a roundabout's entries and exits), the
-    inner corner is flared as real junctions are (:func:`junction_flares`).
+    holes, such as a roundabout's central island, are far larger).
     """
     graph = network.graph
     ends = {to for _from, tos in graph.items() for to in tos}
@@ -72,7 +68,6 @@ def drivable_area(
             before = junction_m if _from in ends else 0.0
             after = junction_m if graph.get(_to) else 0.0
             polygons.extend(lane_polygon(lane, step_m, before, after) for lane in lanes)
-    polygons.extend(junction_flares(network, flare_m, flare_angle_deg, step_m))
     union = shapely.union_all(polygons)
     union = union.buffer(fillet_m, join_style="mitre").buffer(-fillet_m, join_style="mitre")
 
@@ -86,11 +81,13 @@ def drivable_area(
 def junction_flares(
     network: Any, flare_m: float = 6.0, angle_deg: float = 10.0, step_m: float = 2.0
 ) -> list[Polygon]:
-    """Flares at the junctions where a lane turns into a following one.
+    """Flares at the junctions where a lane turns into a following one: with the lanes'
+    union (:func:`drivable_area`), the road surface a car may not leave.
 
     highway-env joins lanes end to end, so where an entry meets a roundabout's ring the
-    road has a sharp inner corner that no car turning there stays clear of (highway-env's
-    own drivers cut it by about a metre). Real entries and exits are flared: for every lane
+    lanes leave a sharp inner corner that no car turning there stays clear of
+    (highway-env's own drivers cut it by about a metre and would all count as leaving the
+    road). Real entries and exits are flared: for every lane
     and every lane that follows it whose heading differs by more than ``angle_deg`` at the
     joint, the convex hull of the last ``flare_m`` of the one and the first ``flare_m`` of
     the other joins the road, a chamfer across the inner corner.
