@@ -62,6 +62,7 @@ from esovg_drive.convex import (
 from esovg_drive.cspace import Boxes, boxes_overlap, cspace_obstacles, polygons_from_vertices
 from esovg_drive.planner import PlanResult, PlanTimings, PreparedObstacles, prepare
 from esovg_drive.presets import AgentPreset, ControllerSettings, PlannerSettings
+from esovg_drive.sim.road import Target
 
 #: Distance beyond the planning horizon within which other vehicles are kept, m.
 WINDOW_MARGIN_M = 30.0
@@ -404,7 +405,7 @@ class PlanningAgent:
                     if not pulled:
                         return None
                     point = point_along(ahead, free)
-                    target = dataclasses.replace(pulled[0], point=point, distance_m=free)
+                    target = Target(point, pulled[0].lane_index, far.lane_offset, free)
         x, y = float(target.point[0]), float(target.point[1])
         if region is not None and not shapely.intersects_xy(region, x, y):
             return None
@@ -439,19 +440,23 @@ class PlanningAgent:
         # the shortfall charge 2 (h - f) more than makes up for the last term.
         h = self.planner.horizon_m
         far = {t.lane_offset: t for t in u.targets(h, LANE_OFFSETS)}
-        near = {t.lane_offset: t for t in u.targets(0.0, LANE_OFFSETS)}
+        near: dict[int, Any] | None = None  # the lanes' points abreast of the ego
         full: list[PreparedObstacles] = []
         for k in sorted(far, key=lambda k: (abs(k), k)):
             ahead = None
-            if k in near:
-                ahead = u.lane_path(h, near[k].lane_index, near[k].point)
-                if k == 0:
-                    ahead = np.vstack([start, ahead[1:]])  # the ego's lane starts at the ego
+            if k == 0:
+                ahead = u.lane_path(h)
+                ahead = np.vstack([start, ahead[1:]])  # the ego's lane starts at the ego
+            else:
+                if near is None:
+                    near = {t.lane_offset: t for t in u.targets(0.0, LANE_OFFSETS)}
+                if k in near:
+                    ahead = u.lane_path(h, near[k].lane_index, near[k].point)
             if best is not None:
                 reach = float(np.hypot(*(far[k].point - start)))
                 if ahead is not None:
                     reach -= float(np.hypot(*(far[k].point - ahead[-1])))
-                if best[0] <= self._cost(reach, dataclasses.replace(far[k], distance_m=h)):
+                if best[0] <= reach + self.planner.lane_change_cost_m * abs(k):
                     continue
             target = self._lane_target(u, far[k], ahead, planes, region)
             if target is None:
@@ -658,7 +663,7 @@ class PlanningAgent:
         direction = path[-1] - path[-2]
         norm = float(np.hypot(*direction))
         if norm > 0:
-            path = np.vstack([path, path[-1] + direction / norm * WINDOW_MARGIN_M])
+            path = np.concatenate([path, path[-1:] + direction / norm * WINDOW_MARGIN_M])
         along = first_contact(present, path)
         # A vehicle whose C-space covers the ego is alongside, not ahead on the path.
         along[contains(present, path[0])[:, 0]] = math.inf

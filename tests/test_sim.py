@@ -19,6 +19,8 @@ from highway_env.vehicle.kinematics import Vehicle
 from shapely.geometry import MultiPolygon, Point, Polygon
 
 import esovg_drive
+from esovg_drive.agents import make_agent
+from esovg_drive.presets import load_agent_preset
 from esovg_drive.sim import ENV_IDS
 
 IDS = sorted(ENV_IDS)
@@ -284,6 +286,46 @@ def test_roundabout_drivable_area_has_the_central_island_as_a_hole() -> None:
     # and the ring road around it is drivable
     ring_lane = env.unwrapped.road.network.get_lane(("se", "ex", 0))
     assert area.covers(Point(ring_lane.position(1.0, 0.0)))
+    env.close()
+
+
+def test_road_surface_flares_only_turning_junctions() -> None:
+    # Straight lanes that continue straight have no flares: the road surface is the lanes.
+    env = make(HIGHWAY)
+    env.reset(seed=0)
+    u = env.unwrapped
+    assert u.road_surface.equals(u.drivable)
+    env.close()
+    # A roundabout's entries and exits turn: the surface holds the lanes and adds a chamfer
+    # across each inner corner, of a few square metres per junction.
+    env = make(ROUNDABOUT)
+    env.reset(seed=0)
+    u = env.unwrapped
+    surface, lanes = u.road_surface, u.drivable
+    assert surface.is_valid and surface.covers(lanes)
+    extra = surface.area - lanes.area
+    assert 0 < extra < 0.05 * lanes.area
+    assert not surface.covers(Point(0.0, 0.0))  # the central island stays a hole
+    env.close()
+
+
+def test_idm_ego_turning_into_the_roundabout_stays_on_the_road_surface() -> None:
+    # highway-env's own driver cuts the inner corner where the entry meets the ring (by
+    # 0.75 m^2 of its footprint on this seed): off the lanes, but on the flared surface.
+    env = make(ROUNDABOUT)
+    env.reset(seed=2)
+    agent = make_agent(load_agent_preset("idm"))
+    agent.reset(env)
+    u = env.unwrapped
+    cut = 0.0
+    for _ in range(40):
+        _, _, terminated, _, _ = env.step(agent.act(env))
+        footprint = Polygon(u.vehicle.polygon()[:-1])
+        cut = max(cut, footprint.difference(u.drivable).area)
+        assert not u.ego_offroad()
+        if terminated:
+            break
+    assert cut > 0.1  # it did leave the lanes' union
     env.close()
 
 
