@@ -302,7 +302,8 @@ def test_road_surface_flares_only_turning_junctions() -> None:
     env.reset(seed=0)
     u = env.unwrapped
     surface, lanes = u.road_surface, u.drivable
-    assert surface.is_valid and surface.covers(lanes)
+    assert surface.is_valid
+    assert lanes.difference(surface).area < 1e-6  # it holds the lanes (up to rounding)
     extra = surface.area - lanes.area
     assert 0 < extra < 0.05 * lanes.area
     assert not surface.covers(Point(0.0, 0.0))  # the central island stays a hole
