@@ -41,6 +41,7 @@ from typing import Any
 
 import numpy as np
 import shapely
+from numpy.typing import NDArray
 from shapely.geometry import LineString, MultiPolygon, Polygon, box
 
 from esovg_drive.control import (
@@ -354,48 +355,61 @@ class PlanningAgent:
     @staticmethod
     def _escape(
         centre: np.ndarray, polygons: list[Polygon], planes: HalfPlanes, region: Any
-    ) -> tuple[np.ndarray, list[Polygon], HalfPlanes, int]:
+    ) -> tuple[np.ndarray, list[Polygon], NDArray[np.bool_], int]:
         """Where to plan from when C-space polygons cover the ego's centre already.
 
         The start moves to the nearest point just outside the covering polygons (the
         path then begins by leaving them); if that point is not free either, the covering
-        polygons are dropped. Returns the start, the polygons to plan among (and their
-        half-planes), and how many were dropped.
+        polygons are dropped. Returns the start, the polygons to plan among, which of the
+        given ones they are (a mask), and how many were dropped.
         """
+        every = np.ones(len(polygons), dtype=bool)
         if not polygons:
-            return centre, polygons, planes, 0
+            return centre, polygons, every, 0
         inside = contains(planes, centre)[:, 0]
         if not inside.any():
-            return centre, polygons, planes, 0
+            return centre, polygons, every, 0
         array = np.asarray(polygons, dtype=object)
         start = _just_past(centre, shapely.union_all(array[inside]).boundary)
         if start is not None:
             free = not contains(planes, start).any()
             if free and (region is None or shapely.intersects_xy(region, start[0], start[1])):
-                return start, polygons, planes, 0
+                return start, polygons, every, 0
         kept = [p for p, k in zip(polygons, inside.tolist(), strict=True) if not k]
-        return centre, kept, planes.subset(~inside), int(inside.sum())
+        return centre, kept, ~inside, int(inside.sum())
 
     def _lane_target(
-        self, u: Any, far: Any, ahead: np.ndarray | None, planes: HalfPlanes, region: Any
+        self,
+        u: Any,
+        far: Any,
+        ahead: np.ndarray | None,
+        planes: HalfPlanes,
+        region: Any,
+        present: HalfPlanes | None = None,
     ) -> Any | None:
         """The target in one lane, or ``None`` when the lane is no candidate.
 
         It is the lane's centre ``horizon_m`` ahead (``far``), pulled back to 1 m short of
         the first C-space polygon on the lane's centre line ``ahead`` (from abreast of the
         ego to it), so that a target never lies beyond a vehicle in its lane. A lane whose
-        free stretch is shorter than ``min_horizon_m`` is no candidate (the ego's own lane:
-        ``MIN_FREE_M``), nor is a target
-        off the region or inside a polygon.
+        free stretch is shorter than ``min_horizon_m`` is no candidate, nor is a target off
+        the region or inside a polygon. In the ego's own lane a vehicle that is on the
+        lane now (its ``present`` polygon meets it too) is a leader to follow however
+        close (``MIN_FREE_M``); one that only comes into the lane (entering a roundabout,
+        merging) still needs ``min_horizon_m``, so that the ego brakes for it in time.
         """
         target = far
         if ahead is not None and len(planes):
-            first = float(first_contact(planes, ahead).min())
+            contact = first_contact(planes, ahead)
+            j = int(np.argmin(contact))
+            first = float(contact[j])
             if first < math.inf:
                 free = first - 1.0
-                # Another lane must be free for a while to be worth changing to; in its own
-                # lane the ego follows whatever is ahead, however close (IDM keeps the gap).
-                least = self.planner.min_horizon_m if far.lane_offset else MIN_FREE_M
+                least = self.planner.min_horizon_m
+                if far.lane_offset == 0 and present is not None:
+                    on_lane = first_contact(present.subset(np.array([j])), ahead)[0]
+                    if on_lane < math.inf:
+                        least = MIN_FREE_M  # a leader: IDM keeps the gap
                 if free < least:
                     return None
                 if free < polyline_length(ahead):
@@ -426,13 +440,16 @@ class PlanningAgent:
             scene.drivable, 0.5 * float(ego.width[0]) + self.planner.road_margin_m, centre
         )
         inside = self._into_region(centre, region)
-        start, polygons, planes, dropped = self._escape(inside, polygons, planes, region)
+        start, polygons, kept, dropped = self._escape(inside, polygons, planes, region)
+        if dropped:
+            planes = planes.subset(kept)
         t1 = time.perf_counter()
 
         best: tuple[float, PlanResult, Any] | None = None
         last_result: PlanResult | None = None
         n_plans = 0
         phases = np.zeros(5)  # prepare, filter, graph, search, validate (s)
+        present_kept = present.subset(kept) if dropped else present
         # Candidate lanes: the ego's, then left, then right. A lane is skipped, before its
         # target is pulled back, when a lower bound of its cost cannot beat the best path:
         # the pulled target p lies on ``ahead`` (no longer than horizon_m) at the free
@@ -458,7 +475,7 @@ class PlanningAgent:
                     reach -= float(np.hypot(*(far[k].point - ahead[-1])))
                 if best[0] <= reach + self.planner.lane_change_cost_m * abs(k):
                     continue
-            target = self._lane_target(u, far[k], ahead, planes, region)
+            target = self._lane_target(u, far[k], ahead, planes, region, present_kept)
             if target is None:
                 continue
             bound = self._cost(float(np.hypot(*(target.point - start))), target)
