@@ -298,6 +298,31 @@ def test_a_wall_of_stopped_cars_makes_the_agent_brake_short_of_it() -> None:
     env.close()
 
 
+def test_a_car_cutting_into_the_ego_lane_close_ahead_is_no_leader_to_follow() -> None:
+    # A slower car two lanes over, 20 m ahead, heading 20 degrees into the ego's lane: its
+    # polygon swept 1 s ahead crosses the ego's lane within min_horizon_m, its present one
+    # does not. It is no leader (IDM would not see it on the path yet), so the ego's lane
+    # is no candidate; with a car abreast in the lane to the right, nor is any other: the
+    # agent brakes.
+    env, u = empty_highway()
+    ego = u.vehicle
+    x, y = (float(c) for c in ego.position)
+    car = add_vehicle(u, x + 20.0, y + 8.0, speed=15.0)
+    car.heading = -0.35
+    add_vehicle(u, x, y - 4.0, speed=float(ego.speed))
+    agent = planning_agent()
+    agent.reset(env)
+    action = agent.act(env)
+    report = agent.last
+    swept = report.polygons[0]
+    # across the ego's lane, between MIN_FREE_M and min_horizon_m ahead
+    assert swept.intersects(LineString([(x + 4.0, y), (x + 15.0, y)]))
+    assert not swept.intersects(LineString([(x, y), (x + 4.0, y)]))
+    assert report.target is None
+    assert action[0] < 0.0
+    env.close()
+
+
 def test_a_close_leader_with_the_other_lanes_blocked_is_followed() -> None:
     # A car 12 m ahead in the ego's lane (less than min_horizon_m free) and cars abreast
     # in the other lanes: the ego's lane is still a target, short of the leader.
