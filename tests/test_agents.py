@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import dataclasses
 import math
 
 import gymnasium as gym
@@ -64,10 +65,12 @@ def check_report(agent: PlanningAgent, centre: np.ndarray) -> None:
 # --- the planning agent drives every environment ------------------------------------------------
 
 
+@pytest.mark.parametrize("footprint", ["aligned", "exact"])
 @pytest.mark.parametrize("env_id", sorted(ENV_IDS))
-def test_planning_agent_drives_40_steps(env_id: str) -> None:
+def test_planning_agent_drives_40_steps(env_id: str, footprint: str) -> None:
     env = make(env_id)
     agent = planning_agent()
+    agent.planner = dataclasses.replace(agent.planner, footprint=footprint)
     env.reset(seed=0)
     agent.reset(env)
     u = env.unwrapped
