@@ -136,39 +136,13 @@ def cspace_vertices(
     Either orientation; see :func:`esovg_drive.convex.half_planes` for queries on them.
     """
     _check_cspace_args(ego, margin_m, horizon_s, footprint)
+    if footprint == "aligned":
+        obstacles = _aligned_obstacles(others, ego, margin_m, horizon_s)
+        return obstacles.swept_rings
     n = len(others)
     ego_length = float(ego.length[0]) + 2 * margin_m
     ego_width = float(ego.width[0]) + 2 * margin_m
     centers = np.asarray(others.center, dtype=float)
-    if footprint == "aligned":
-        d = ego.heading[0] - others.heading
-        c, s = np.abs(np.cos(d)), np.abs(np.sin(d))
-        half_length = 0.5 * (others.length + ego_length * c + ego_width * s)
-        half_width = 0.5 * (others.width + ego_length * s + ego_width * c)
-        along = np.column_stack([np.cos(others.heading), np.sin(others.heading)])
-        across = np.column_stack([-along[:, 1], along[:, 0]])
-        if horizon_s > 0:
-            # The box swept along its motion relative to the ego: the hull of the box now
-            # and the box shifted by ``shift``, a hexagon. In the box's frame, with the
-            # shift's components (p, q) >= 0 (reflected otherwise), counter-clockwise:
-            # (-l,-w), (l,-w), (l+p,-w+q), (l+p,w+q), (-l+p,w+q), (-l,w).
-            shift = (others.velocity - ego.velocity) * horizon_s
-            p = np.sum(shift * along, axis=1)
-            q = np.sum(shift * across, axis=1)
-            sp = np.where(p < 0, -1.0, 1.0)[:, None]
-            sq = np.where(q < 0, -1.0, 1.0)[:, None]
-            hl, hw = half_length[:, None], half_width[:, None]
-            ap, aq = np.abs(p)[:, None], np.abs(q)[:, None]
-            x = np.hstack([-hl, hl, hl + ap, hl + ap, -hl + ap, -hl]) * sp
-            y = np.hstack([-hw, -hw, -hw + aq, hw + aq, hw + aq, hw]) * sq
-        else:
-            x = _BOX[:, 0] * half_length[:, None]
-            y = _BOX[:, 1] * half_width[:, None]
-        return (
-            centers[:, None, :]
-            + x[..., None] * along[:, None, :]
-            + y[..., None] * across[:, None, :]
-        )
     parts = [
         _box_edges(others.heading, others.length, others.width),
         np.broadcast_to(
@@ -207,20 +181,23 @@ def cspace_obstacles(
     half-planes; for ``footprint="aligned"`` the half-planes come in closed form (the box's
     four sides, and for a sweep the two sides along the displacement), so all of it costs
     about as much as the rings alone."""
-    if footprint != "aligned" or len(others) == 0:
-        present_rings = cspace_vertices(others, ego, margin_m, 0.0, footprint)
-        present = half_planes(present_rings)
-        if horizon_s <= 0:
-            return CSpaceObstacles(present_rings, present_rings, present, present)
-        swept_rings = cspace_vertices(others, ego, margin_m, horizon_s, footprint)
-        return CSpaceObstacles(present_rings, swept_rings, present, half_planes(swept_rings))
     _check_cspace_args(ego, margin_m, horizon_s, footprint)
-    return _aligned_obstacles(others, ego, margin_m, horizon_s)
+    if footprint == "aligned":
+        return _aligned_obstacles(others, ego, margin_m, horizon_s)
+    present_rings = cspace_vertices(others, ego, margin_m, 0.0, footprint)
+    present = half_planes(present_rings)
+    if horizon_s <= 0:
+        return CSpaceObstacles(present_rings, present_rings, present, present)
+    swept_rings = cspace_vertices(others, ego, margin_m, horizon_s, footprint)
+    return CSpaceObstacles(present_rings, swept_rings, present, half_planes(swept_rings))
 
 
-# The aligned rings in a box's frame (along, across): the present box's corners are
-# (_BX * l, _BY * w); the swept hexagon's, for a displacement (p, q) >= 0 (reflected
-# otherwise), are (_HX * l + _HP * p, _HY * w + _HQ * q) (see ``cspace_vertices``).
+# The aligned rings in a box's frame (along, across), counter-clockwise from the rear
+# right: the present box's corners are (_BX * l, _BY * w). Swept along its motion relative
+# to the ego it is the hull of the box now and the box shifted by the displacement, a
+# hexagon; for a displacement (p, q) >= 0 (reflected otherwise) its corners are
+# (_HX * l + _HP * p, _HY * w + _HQ * q): (-l,-w), (l,-w), (l+p,-w+q), (l+p,w+q),
+# (-l+p,w+q), (-l,w).
 _BX, _BY = _BOX[:, 0], _BOX[:, 1]
 _HX = np.array([-1.0, 1.0, 1.0, 1.0, -1.0, -1.0])
 _HP = np.array([0.0, 0.0, 1.0, 1.0, 1.0, 0.0])

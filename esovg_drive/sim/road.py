@@ -6,6 +6,7 @@ does not matter here: every formula is in the world frame).
 
 from __future__ import annotations
 
+import itertools
 from collections.abc import Sequence
 from dataclasses import dataclass
 from typing import Any
@@ -27,18 +28,28 @@ def lane_polygon(
     Straight lanes need only their end points; sine and circular lanes are sampled. The
     lane may be extended past its start or end (its own geometry continued).
     """
+    length = float(lane.length)
+    left, right = _lane_borders(lane, -float(extend_start_m), length + float(extend_end_m), step_m)
+    return Polygon(np.vstack([left, right[::-1]]))
+
+
+def _lane_borders(
+    lane: Any, s_from: float, s_to: float, step_m: float
+) -> tuple[FloatArray, FloatArray]:
+    """``(K, 2)`` points of a lane's left and right borders from ``s_from`` to ``s_to`` (m
+    along it; past its ends its geometry continues at its end width): a straight lane's two
+    ends, a curved one's every ``step_m``."""
     from highway_env.road.lane import StraightLane
 
-    length = float(lane.length)
-    lo, hi = -float(extend_start_m), length + float(extend_end_m)
     if type(lane) is StraightLane:
-        s = np.array([lo, hi])
+        s = np.array([s_from, s_to])
     else:
-        s = np.linspace(lo, hi, max(2, int(np.ceil((hi - lo) / step_m)) + 1))
+        s = np.linspace(s_from, s_to, max(2, int(np.ceil((s_to - s_from) / step_m)) + 1))
+    length = float(lane.length)
     half = np.array([lane.width_at(min(max(x, 0.0), length)) for x in s]) / 2.0
     left = np.array([lane.position(x, -w) for x, w in zip(s, half, strict=True)])
     right = np.array([lane.position(x, w) for x, w in zip(s, half, strict=True)])
-    return Polygon(np.vstack([left, right[::-1]]))
+    return left, right
 
 
 def drivable_area(
@@ -95,41 +106,20 @@ def junction_flares(
     graph = network.graph
     threshold = np.radians(angle_deg)
     flares = []
-    for _from, tos in graph.items():
+    for tos in graph.values():
         for _to, lanes in tos.items():
-            for nxt_lanes in graph.get(_to, {}).values():
-                for lane in lanes:
-                    end_heading = lane.heading_at(float(lane.length))
-                    for nxt in nxt_lanes:
-                        turn = abs(
-                            (nxt.heading_at(0.0) - end_heading + np.pi) % (2 * np.pi) - np.pi
-                        )
-                        if turn <= threshold:
-                            continue
-                        points = np.vstack(
-                            [
-                                _border_points(
-                                    lane,
-                                    max(float(lane.length) - flare_m, 0.0),
-                                    float(lane.length),
-                                    step_m,
-                                ),
-                                _border_points(nxt, 0.0, min(flare_m, float(nxt.length)), step_m),
-                            ]
-                        )
-                        flares.append(shapely.MultiPoint(points).convex_hull)
+            following = [nxt for nxt_lanes in graph.get(_to, {}).values() for nxt in nxt_lanes]
+            for lane, nxt in itertools.product(lanes, following):
+                end = float(lane.length)
+                turn = (nxt.heading_at(0.0) - lane.heading_at(end) + np.pi) % (2 * np.pi) - np.pi
+                if abs(turn) <= threshold:
+                    continue
+                ends = (
+                    *_lane_borders(lane, max(end - flare_m, 0.0), end, step_m),
+                    *_lane_borders(nxt, 0.0, min(flare_m, float(nxt.length)), step_m),
+                )
+                flares.append(shapely.MultiPoint(np.vstack(ends)).convex_hull)
     return [f for f in flares if isinstance(f, Polygon)]
-
-
-def _border_points(lane: Any, s_from: float, s_to: float, step_m: float) -> FloatArray:
-    """Points of both borders of ``lane`` between ``s_from`` and ``s_to`` (m along it)."""
-    s = np.linspace(s_from, s_to, max(2, int(np.ceil((s_to - s_from) / step_m)) + 1))
-    half = [lane.width_at(float(x)) / 2.0 for x in s]
-    return np.array(
-        [lane.position(float(x), w) for x, w in zip(s, half, strict=True)]
-        + [lane.position(float(x), -w) for x, w in zip(s, half, strict=True)],
-        dtype=float,
-    )
 
 
 @dataclass(frozen=True)
