@@ -9,7 +9,11 @@ from pathlib import Path
 import numpy as np
 import pytest
 import shapely
-from shapely.geometry import LineString, Point, Polygon
+from hypothesis import strategies as st
+from shapely import affinity
+from shapely.geometry import LineString, Point, Polygon, box
+
+from esovg_drive.cspace import Boxes
 
 sys.path.insert(0, str(Path(__file__).parent))
 
@@ -22,6 +26,33 @@ def resolvable(x: float) -> float:
     property tests of "ESOVG equals VG" on float scenes keep coordinates resolvable.
     """
     return 0.0 if abs(x) < 1e-9 else x
+
+
+def boxes(rows) -> Boxes:
+    """Boxes from ``(x, y, heading, length, width, speed)`` rows."""
+    a = np.array(rows, dtype=float).reshape(-1, 6)
+    return Boxes(a[:, :2], a[:, 2], a[:, 3], a[:, 4], a[:, 5])
+
+
+def shapely_box(x: float, y: float, heading: float, length: float, width: float) -> Polygon:
+    """An oriented rectangle built by shapely alone (the oracles' footprint)."""
+    local = box(-length / 2, -width / 2, length / 2, width / 2)
+    turned = affinity.rotate(local, heading, origin=(0, 0), use_radians=True)
+    return affinity.translate(turned, x, y)
+
+
+@st.composite
+def float_convex(draw, grid: float = 16) -> Polygon:
+    """A convex polygon with float vertices within 3 of a centre in [0, grid]^2 (a 1.5 x 1
+    box when the hull is degenerate), coordinates kept resolvable."""
+    cx = draw(st.floats(0, grid, allow_nan=False).map(resolvable))
+    cy = draw(st.floats(0, grid, allow_nan=False).map(resolvable))
+    offset = st.floats(-3, 3, allow_nan=False).map(resolvable)
+    pts = draw(st.lists(st.tuples(offset, offset), min_size=3, max_size=7))
+    hull = shapely.convex_hull(shapely.multipoints([(cx + x, cy + y) for x, y in pts]))
+    if not isinstance(hull, Polygon) or hull.area < 0.5:
+        return box(cx, cy, cx + 1.5, cy + 1.0)
+    return hull
 
 
 def union_is_exact(obstacles, union=None) -> bool:

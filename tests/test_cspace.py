@@ -13,25 +13,13 @@ import math
 import numpy as np
 import pytest
 import shapely
+from conftest import boxes, shapely_box
 from hypothesis import example, given, settings
 from hypothesis import strategies as st
 from shapely import affinity
 from shapely.geometry import MultiPoint, Polygon, box
 
 from esovg_drive.cspace import Boxes, box_corners, cspace_polygons
-
-
-def boxes(rows: list[tuple[float, float, float, float, float, float]]) -> Boxes:
-    """Boxes from ``(x, y, heading, length, width, speed)`` rows."""
-    a = np.array(rows, dtype=float).reshape(-1, 6)
-    return Boxes(a[:, :2], a[:, 2], a[:, 3], a[:, 4], a[:, 5])
-
-
-def shapely_box(x: float, y: float, heading: float, length: float, width: float) -> Polygon:
-    """An oriented rectangle built by shapely alone (the oracle's footprint)."""
-    local = box(-length / 2, -width / 2, length / 2, width / 2)
-    turned = affinity.rotate(local, heading, origin=(0, 0), use_radians=True)
-    return affinity.translate(turned, x, y)
 
 
 def reference_cspace(other: tuple, ego: tuple, margin: float, horizon: float) -> Polygon:

@@ -15,6 +15,7 @@ import math
 import numpy as np
 import pytest
 import shapely
+from conftest import boxes, shapely_box
 from hypothesis import example, given, settings
 from hypothesis import strategies as st
 from shapely import affinity
@@ -24,18 +25,6 @@ from esovg_drive.convex import contains, half_planes
 from esovg_drive.cspace import Boxes, cspace_polygons, cspace_vertices, polygons_from_vertices
 
 SETTINGS = {"deadline": None}
-
-
-def boxes(rows) -> Boxes:
-    """Boxes from ``(x, y, heading, length, width, speed)`` rows."""
-    a = np.array(rows, dtype=float).reshape(-1, 6)
-    return Boxes(a[:, :2], a[:, 2], a[:, 3], a[:, 4], a[:, 5])
-
-
-def shapely_box(x: float, y: float, heading: float, length: float, width: float) -> Polygon:
-    local = box(-length / 2, -width / 2, length / 2, width / 2)
-    turned = affinity.rotate(local, heading, origin=(0, 0), use_radians=True)
-    return affinity.translate(turned, x, y)
 
 
 def displacement(other: tuple, ego: tuple, horizon: float) -> np.ndarray:

@@ -11,7 +11,7 @@ import math
 
 import numpy as np
 import shapely
-from conftest import assert_valid_path, resolvable, union_is_exact
+from conftest import assert_valid_path, float_convex, resolvable, union_is_exact
 from hypothesis import HealthCheck, assume, event, given, settings
 from hypothesis import strategies as st
 from shapely.affinity import affine_transform
@@ -63,24 +63,6 @@ def grid_star(draw) -> Polygon:
     if poly.is_empty or not poly.is_valid or poly.area <= 0:
         return box(cx, cy, cx + 2, cy + 1)
     return poly
-
-
-@st.composite
-def float_convex(draw) -> Polygon:
-    cx = draw(st.floats(0, GRID, allow_nan=False).map(resolvable))
-    cy = draw(st.floats(0, GRID, allow_nan=False).map(resolvable))
-    offset = st.floats(-3, 3, allow_nan=False).map(resolvable)
-    pts = draw(
-        st.lists(
-            st.tuples(offset, offset),
-            min_size=3,
-            max_size=7,
-        )
-    )
-    hull = shapely.convex_hull(shapely.multipoints([(cx + x, cy + y) for x, y in pts]))
-    if not isinstance(hull, Polygon) or hull.area < 0.5:
-        return box(cx, cy, cx + 1.5, cy + 1.0)
-    return hull
 
 
 grid_obstacle = st.one_of(grid_box(), grid_triangle(), grid_star())

@@ -13,8 +13,7 @@ import math
 
 import numpy as np
 import pytest
-import shapely
-from conftest import resolvable
+from conftest import float_convex, resolvable
 from hypothesis import HealthCheck, event, example, given, settings
 from hypothesis import strategies as st
 from shapely.geometry import LineString, Polygon, box
@@ -40,18 +39,6 @@ def grid_convex(draw) -> Polygon:
     pts = [(x0, y0), (x0 + draw(d), y0 + draw(d)), (x0 + draw(d), y0 + draw(d))]
     poly = Polygon(pts)
     return poly if poly.area > 0 else box(x0, y0, x0 + 1, y0 + 1)
-
-
-@st.composite
-def float_convex(draw) -> Polygon:
-    cx = draw(st.floats(0, GRID, allow_nan=False).map(resolvable))
-    cy = draw(st.floats(0, GRID, allow_nan=False).map(resolvable))
-    offset = st.floats(-3, 3, allow_nan=False).map(resolvable)
-    pts = draw(st.lists(st.tuples(offset, offset), min_size=3, max_size=7))
-    hull = shapely.convex_hull(shapely.multipoints([(cx + x, cy + y) for x, y in pts]))
-    if not isinstance(hull, Polygon) or hull.area < 0.5:
-        return box(cx, cy, cx + 1.5, cy + 1.0)
-    return hull
 
 
 @st.composite
