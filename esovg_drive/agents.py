@@ -9,8 +9,10 @@ The planning agent, each step (world frame, m, s):
 1. C-space: every other vehicle within ``horizon_m + 30`` m becomes a polygon, its footprint
    grown by the ego's (Minkowski sum at the ego's heading, or the conservative
    ``footprint="aligned"`` bound) and ``safety_margin_m``, swept along its velocity relative
-   to the ego over ``prediction_horizon_s``. A swept polygon that already covers the ego's
-   centre falls back to its present position; if polygons cover it even then (the ego is
+   to the ego over ``prediction_horizon_s``; traffic across its way (heading more than
+   ``UNSWEPT_ANGLE_DEG`` off the ego's) is not swept, the yield of step 4 predicts it
+   along its lane instead. A swept polygon that already covers the ego's centre falls
+   back to its present position; if polygons cover it even then (the ego is
    within the margin of a car), the plan starts just outside them, at the nearest point, and
    the path begins by leaving them; if that point is not free either, they are dropped
    (and counted).
@@ -26,8 +28,12 @@ The planning agent, each step (world frame, m, s):
 4. Control: rear-axle pure pursuit on the path (look-ahead ``k v + L0``; where the chord to
    the look-ahead point would cut a polygon's corner, the next path vertex is aimed at
    instead), and IDM on the first polygon that the path, extended along its last segment,
-   runs into.
-5. No path: keep the lane (pure pursuit on the lane's centre line) and brake.
+   runs into, or on the first point of the path where the ego would meet crossing traffic
+   or a vehicle beside it in another lane (both predicted along their lanes), whichever is
+   nearer.
+5. No path: keep the lane (pure pursuit on the lane's centre line) and brake: as IDM would
+   (never speeding up) for the leader and the crossing traffic of step 4 on that line, so
+   no harder than they need, or at the comfortable deceleration when there is neither.
 """
 
 from __future__ import annotations
@@ -77,6 +83,15 @@ CROSSING_ANGLE_DEG = 20.0
 CROSSING_HORIZON_S = 3.0
 CROSSING_STEPS = 12
 CROSSING_MIN_SPEED_MPS = 5.0
+#: Vehicles whose heading differs from the ego's by more than this (deg) cross its way and
+#: are not swept (see ``PlanningAgent._cspace``).
+UNSWEPT_ANGLE_DEG = 45.0
+#: Vehicles beside the ego (see ``PlanningAgent._crossing``): heading within
+#: ``CROSSING_ANGLE_DEG`` of the ego's, centre at least ``BESIDE_MIN_OFFSET_M`` to its side
+#: (another lane) and from ``BESIDE_BEHIND_M`` behind to ``BESIDE_AHEAD_M`` ahead of it.
+BESIDE_MIN_OFFSET_M = 2.0
+BESIDE_BEHIND_M = 15.0
+BESIDE_AHEAD_M = 5.0
 #: Regions with more vertices than this are first clipped to an ellipse around each plan's
 #: start and goal (see ``PlanningAgent._plan_to``): its string is ``CLIP_DETOUR`` times
 #: their distance plus ``CLIP_SLACK_M``; the ellipse has ``ELLIPSE_SIDES`` sides.
@@ -241,7 +256,8 @@ class PlanningAgent:
         self, scene: Any
     ) -> tuple[list[Polygon], HalfPlanes, HalfPlanes, Boxes, np.ndarray]:
         """C-space obstacles of the vehicles near the ego: the swept ones for planning (the
-        present one where the swept one covers the ego's centre) as polygons and as
+        present one where the swept one covers the ego's centre, and for traffic across
+        its way, heading more than ``UNSWEPT_ANGLE_DEG`` off the ego's) as polygons and as
         half-planes, the present ones as half-planes (for the leader), the boxes they come
         from and their indices in ``scene.others``."""
         ego = scene.ego
@@ -259,7 +275,12 @@ class PlanningAgent:
         if len(nearby) == 0 or horizon <= 0:
             return polygons_from_vertices(obstacles.present_rings, check), now, now, nearby, index
         planes = obstacles.swept
-        covers = np.flatnonzero(contains(planes, centre)[:, 0])
+        # Traffic across the ego's way is not swept: a straight sweep across it (off a
+        # roundabout's curve, too) would wall off the road; ``_crossing`` predicts it
+        # along its lane instead. A car cutting in at a smaller angle is swept.
+        turn = np.abs((nearby.heading - float(ego.heading[0]) + np.pi) % (2 * np.pi) - np.pi)
+        crossing = turn > math.radians(UNSWEPT_ANGLE_DEG)
+        covers = np.flatnonzero(contains(planes, centre)[:, 0] | crossing)
         polygons = polygons_from_vertices(obstacles.swept_rings, check)
         if len(covers):
             back = polygons_from_vertices(obstacles.present_rings[covers], check)
@@ -282,34 +303,50 @@ class PlanningAgent:
         near_index: np.ndarray,
         speed: float,
     ) -> tuple[float, float]:
-        """Yield to crossing traffic: the distance along ``path`` (m) to where the ego would
-        first overlap a vehicle that crosses its way, and the closing speed (m/s) of that
-        point, treated as a standing leader; ``inf`` when there is none.
+        """Yield to traffic whose way the path takes: the distance along ``path`` (m) to
+        where the ego would first overlap such a vehicle, and the closing speed (m/s) of
+        that point, treated as a standing leader; ``inf`` when there is none.
 
-        Vehicles whose heading differs from the ego's by more than
-        ``CROSSING_ANGLE_DEG`` (entering or circulating in a roundabout, merging) are
-        predicted along their lanes (:meth:`forecast`) for ``CROSSING_HORIZON_S``; the ego
-        along ``path`` at its speed, but at least ``CROSSING_MIN_SPEED_MPS`` (so a waiting
-        ego asks "may I go now?"). Both boxes grow by the safety margin. A conflict the
-        ego can no longer stop before (at its maximum braking) is not yielded to.
+        Two kinds of vehicle are predicted along their lanes (:meth:`forecast`) for
+        ``CROSSING_HORIZON_S``: those whose heading differs from the ego's by more than
+        ``CROSSING_ANGLE_DEG`` (entering or circulating in a roundabout, merging), and
+        those beside the ego in another lane (``BESIDE_*``), whose lane the path may cut
+        into (leaving a roundabout's inner lane, changing lanes). The ego moves along
+        ``path`` at its speed, but at least ``CROSSING_MIN_SPEED_MPS`` (so a waiting ego
+        asks "may I go now?"). Both boxes grow by the safety margin. A crossing conflict
+        the ego can no longer stop before (at its maximum braking) is not yielded to (it
+        is better passed); a vehicle beside is always yielded to, since braking lets it
+        by.
         """
         if len(nearby) == 0 or len(path) < 2 or not hasattr(u, "forecast"):
             return math.inf, 0.0
         heading = float(ego.heading[0])
         turn = np.abs((nearby.heading - heading + np.pi) % (2 * np.pi) - np.pi)
         moving = nearby.speed > 0.5
-        crossing = np.flatnonzero((turn > math.radians(CROSSING_ANGLE_DEG)) & moving)
-        if len(crossing) == 0:
+        crosses = (turn > math.radians(CROSSING_ANGLE_DEG)) & moving
+        offset = nearby.center - ego.center[0]
+        c, s = math.cos(heading), math.sin(heading)
+        ahead = offset[:, 0] * c + offset[:, 1] * s
+        side = np.abs(offset[:, 1] * c - offset[:, 0] * s)
+        beside = (
+            ~crosses
+            & moving
+            & (side >= BESIDE_MIN_OFFSET_M)
+            & (ahead >= -BESIDE_BEHIND_M)
+            & (ahead <= BESIDE_AHEAD_M)
+        )
+        chosen = np.flatnonzero(crosses | beside)
+        if len(chosen) == 0:
             return math.inf, 0.0
-        times = np.arange(1, CROSSING_STEPS + 1) * (CROSSING_HORIZON_S / CROSSING_STEPS)
-        poses = u.forecast(near_index[crossing], times)  # (M, T, 3)
-        v_plan = max(speed, CROSSING_MIN_SPEED_MPS)
-        arc = v_plan * times
         segment = np.diff(path, axis=0)
         length = np.hypot(segment[:, 0], segment[:, 1])
         keep = length > 0
         if not keep.any():
             return math.inf, 0.0
+        times = np.arange(1, CROSSING_STEPS + 1) * (CROSSING_HORIZON_S / CROSSING_STEPS)
+        poses = u.forecast(near_index[chosen], times)  # (M, T, 3)
+        v_plan = max(speed, CROSSING_MIN_SPEED_MPS)
+        arc = v_plan * times
         segment, length = segment[keep], length[keep]
         points = np.vstack([path[:1], path[1:][keep]])
         cumulative = np.concatenate([[0.0], np.cumsum(length)])
@@ -319,21 +356,27 @@ class PlanningAgent:
         ego_heading = np.arctan2(segment[k, 1], segment[k, 0])
         margin = 2.0 * self.planner.safety_margin_m
         ego_size = np.array([float(ego.length[0]) + margin, float(ego.width[0]) + margin])
-        other_size = np.stack([nearby.length[crossing], nearby.width[crossing]], axis=-1)
+        other_size = np.stack([nearby.length[chosen], nearby.width[chosen]], axis=-1)
         overlap = boxes_overlap(
             ego_xy[None], ego_heading[None], ego_size,
             poses[..., :2], poses[..., 2], other_size[:, None, :] + margin,
         )  # fmt: skip
-        hit = np.flatnonzero(overlap.any(axis=0))
-        if len(hit) == 0:
-            return math.inf, 0.0
         # How far the ego's centre may travel along the path before the boxes overlap (the
         # last sampled position that is still clear), like the leader's gap.
-        first = int(hit[0])
-        gap = float(arc[first - 1]) if first > 0 else 0.0
         stopping = max(speed, 0.0) ** 2 / (2.0 * self.speed.max_decel_mps2)
-        if speed > 0.5 and gap < stopping:
-            return math.inf, 0.0  # too late to stop before it: go on
+        gap = math.inf
+        for is_beside in (False, True):
+            rows = overlap[beside[chosen] == is_beside]
+            hit = np.flatnonzero(rows.any(axis=0)) if len(rows) else rows
+            if len(hit) == 0:
+                continue
+            first = int(hit[0])
+            here = float(arc[first - 1]) if first > 0 else 0.0
+            if not is_beside and speed > 0.5 and here < stopping:
+                continue  # too late to stop before it: go on
+            gap = min(gap, here)
+        if math.isinf(gap):
+            return math.inf, 0.0
         return gap, max(speed, 0.0)
 
     @staticmethod
@@ -512,7 +555,18 @@ class PlanningAgent:
             result = last_result
             path = u.lane_path(max(self.planner.horizon_m, 10.0))
             command = pure_pursuit(centre, heading, speed, path, self.pursuit)
-            accel = -self.speed.comfortable_decel_mps2
+            lane = np.vstack([centre, path[1:]])
+            gap, closing = self._leader(lane, present, nearby, heading, speed)
+            gap_x, closing_x = self._crossing(u, lane, ego, nearby, near_index, speed)
+            if gap_x < gap:
+                gap, closing = gap_x, closing_x
+            if math.isfinite(gap):
+                # Stop short of what blocks the lane, no harder than it needs.
+                accel = min(
+                    idm_acceleration(speed, gap, closing, self._speed_params(u, speed)), 0.0
+                )
+            else:
+                accel = -self.speed.comfortable_decel_mps2
             status = result.status.value if result is not None else "no_free_target"
         accel = no_reverse(accel, speed, 1.0 / float(u.config["simulation_frequency"]))
         (a_lo, a_hi), (s_lo, s_hi) = _action_scale(env)
