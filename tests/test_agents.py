@@ -14,7 +14,14 @@ from highway_env.vehicle.kinematics import Vehicle
 from shapely.geometry import LineString, Point
 
 import esovg_drive  # noqa: F401  (registers the ids)
-from esovg_drive.agents import CLIP_MIN_VERTICES, IdmAgent, PlanningAgent, make_agent
+from esovg_drive.agents import (
+    CLIP_MIN_VERTICES,
+    IdmAgent,
+    PlanningAgent,
+    _action_scale,
+    make_agent,
+)
+from esovg_drive.planner import PlanStatus
 from esovg_drive.presets import load_agent_preset
 from esovg_drive.sim import ENV_IDS
 
@@ -470,3 +477,120 @@ def test_crossing_ignores_a_car_that_has_passed_and_one_driving_alongside() -> N
     assert agent._crossing(env, path, ego, passed, np.array([0]), 20.0) == (math.inf, 0.0)
     alongside = _boxes([(0.0, 4.0, 0.0, 5.0, 2.0, 20.0)])  # parallel: not crossing
     assert agent._crossing(env, path, ego, alongside, np.array([0]), 20.0) == (math.inf, 0.0)
+
+
+class _LaneKeepingEnv:
+    """A stand-in for the env's ``forecast``: every car keeps its heading and speed."""
+
+    def __init__(self, boxes) -> None:
+        self.boxes = boxes
+
+    def forecast(self, indices, times):
+        times = np.asarray(times, dtype=float)
+        b = self.boxes
+        out = np.zeros((len(indices), len(times), 3))
+        for row, k in enumerate(np.asarray(indices, dtype=int)):
+            direction = np.array([np.cos(b.heading[k]), np.sin(b.heading[k])])
+            out[row, :, :2] = b.center[k] + b.speed[k] * times[:, None] * direction
+            out[row, :, 2] = b.heading[k]
+        return out
+
+
+@pytest.mark.parametrize("behind", [0.0, 3.0, 10.0])
+def test_a_car_beside_is_yielded_to_when_the_path_cuts_into_its_lane(behind: float) -> None:
+    # The ego at 20 m/s; a car in the next lane (4 m to the side), abreast or a little
+    # behind, at 22 m/s. A path into that lane meets it: the ego yields, though far too late
+    # to stop before the conflict (the rule that lets crossing traffic be passed does not
+    # apply beside: braking lets the car by). A path that keeps the lane does not meet it.
+    agent = planning_agent("esovg")
+    ego = _boxes([(0.0, 0.0, 0.0, 5.0, 2.0, 20.0)])
+    beside = _boxes([(-behind, 4.0, 0.0, 5.0, 2.0, 22.0)])
+    env = _LaneKeepingEnv(beside)
+    into = np.array([[0.0, 0.0], [12.0, 4.0], [60.0, 4.0]])
+    gap, closing = agent._crossing(env, into, ego, beside, np.array([0]), 20.0)
+    stopping = 20.0**2 / (2.0 * agent.speed.max_decel_mps2)
+    assert 0.0 <= gap < stopping
+    assert closing == 20.0
+    keep = np.array([[0.0, 0.0], [60.0, 0.0]])
+    assert agent._crossing(env, keep, ego, beside, np.array([0]), 20.0) == (math.inf, 0.0)
+
+
+def test_a_car_beside_but_well_ahead_or_behind_is_left_to_the_leader_rule() -> None:
+    agent = planning_agent("esovg")
+    ego = _boxes([(0.0, 0.0, 0.0, 5.0, 2.0, 20.0)])
+    into = np.array([[0.0, 0.0], [12.0, 4.0], [60.0, 4.0]])
+    for x in (-30.0, 20.0):  # beyond BESIDE_BEHIND_M behind, BESIDE_AHEAD_M ahead
+        car = _boxes([(x, 4.0, 0.0, 5.0, 2.0, 20.0)])
+        result = agent._crossing(_LaneKeepingEnv(car), into, ego, car, np.array([0]), 20.0)
+        assert result == (math.inf, 0.0)
+
+
+@pytest.mark.parametrize(
+    ("heading", "swept"), [(np.pi / 2, False), (-np.pi / 2, False), (0.3, True)]
+)
+def test_traffic_across_the_ego_way_is_not_swept(heading: float, swept: bool) -> None:
+    # A car 30 m ahead two lanes over, crossing (90 degrees) or cutting in (17 degrees) at
+    # 15 m/s: the one across the ego's way is planned around where it is (the yield predicts
+    # its motion), the one cutting in is swept along its motion relative to the ego.
+    areas = []
+    for horizon in (1.0, 0.0):  # the default prediction horizon, and none
+        env, u = empty_highway()
+        ego = u.vehicle
+        x, y = (float(c) for c in ego.position)
+        car = add_vehicle(u, x + 30.0, y + 8.0, speed=15.0)
+        car.heading = heading
+        agent = planning_agent()
+        agent.planner = dataclasses.replace(agent.planner, prediction_horizon_s=horizon)
+        agent.reset(env)
+        agent.act(env)
+        (polygon,) = agent.last.polygons
+        assert polygon.contains(Point(x + 30.0, y + 8.0))
+        areas.append(polygon.area)
+        env.close()
+    assert (areas[0] > areas[1] + 1.0) == swept
+    if not swept:
+        assert areas[0] == pytest.approx(areas[1])
+
+
+def _no_path_agent(monkeypatch) -> PlanningAgent:
+    """A planning agent whose every plan fails (``no_path``)."""
+    agent = planning_agent()
+    original = agent._plan_to
+
+    def failing(start, goal, polygons, region, full):
+        result, spent, tried = original(start, goal, polygons, region, full)
+        failed = dataclasses.replace(
+            result, status=PlanStatus.NO_PATH, path=np.zeros((0, 2)), length=math.inf
+        )
+        return failed, spent, tried
+
+    monkeypatch.setattr(agent, "_plan_to", failing)
+    return agent
+
+
+def test_with_no_path_the_agent_brakes_for_what_is_ahead_no_harder_than_it_needs(
+    monkeypatch,
+) -> None:
+    # No path (forced). A car 40 m ahead in the ego's lane at the ego's speed needs little
+    # braking, a car standing 25 m ahead hard braking: IDM's, never speeding up. On an empty
+    # road the reason lies elsewhere and the agent brakes at the comfortable deceleration.
+    decel = {}
+    for case in ("moving", "stopped", "empty"):
+        env, u = empty_highway()
+        ego = u.vehicle
+        x, y = (float(c) for c in ego.position)
+        if case == "moving":
+            add_vehicle(u, x + 40.0, y, speed=float(ego.speed))
+        elif case == "stopped":
+            add_vehicle(u, x + 25.0, y, speed=0.0)
+        agent = _no_path_agent(monkeypatch)
+        agent.reset(env)
+        action = agent.act(env)
+        assert agent.last.status == "no_path"
+        (a_lo, a_hi), _ = _action_scale(env)
+        decel[case] = a_lo + (float(action[0]) + 1.0) * (a_hi - a_lo) / 2.0
+        env.close()
+    comfortable = agent.speed.comfortable_decel_mps2
+    assert decel["empty"] == pytest.approx(-comfortable, abs=1e-5)
+    assert -comfortable < decel["moving"] <= 0.0
+    assert decel["stopped"] < decel["moving"]
