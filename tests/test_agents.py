@@ -429,6 +429,25 @@ def test_forecast_follows_curved_lanes() -> None:
     env.close()
 
 
+def test_forecast_on_straight_lanes_is_highway_envs_prediction_exactly() -> None:
+    # Route-less vehicles on straight lanes take an array shortcut: it must compute what
+    # highway-env's own prediction does, bit for bit (the agent's trajectories depend on it).
+    env = gym.make("esovg_drive/Highway-v0")
+    env.reset(seed=3)
+    u = env.unwrapped
+    times = np.arange(1, 13) * 0.25
+    for _ in range(20):
+        env.step(np.zeros(2, dtype=np.float32))
+    others = [v for v in u.road.vehicles if v is not u.vehicle]
+    poses = u.forecast(np.arange(len(others)), times)
+    assert len(others) > 10
+    for row, o in enumerate(others):
+        positions, headings = o.predict_trajectory_constant_speed(times)
+        np.testing.assert_array_equal(poses[row, :, :2], np.asarray(positions))
+        np.testing.assert_array_equal(poses[row, :, 2], np.asarray(headings))
+    env.close()
+
+
 class _CrossingEnv:
     """A stand-in for the env's ``forecast``: one car crossing the ego's way (+x) at x = d,
     driving +y at 3 m/s from y = -6 m."""

@@ -50,6 +50,7 @@ import shapely
 from highway_env.envs.highway_env import HighwayEnv
 from highway_env.envs.merge_env import MergeEnv
 from highway_env.envs.roundabout_env import RoundaboutEnv
+from highway_env.road.lane import StraightLane
 from highway_env.vehicle.controller import ControlledVehicle
 from shapely.geometry import MultiPolygon, Polygon
 
@@ -193,7 +194,14 @@ class _ReplanningMixin:
         for row, k in enumerate(np.asarray(indices, dtype=int).tolist()):
             o = others[k]
             lane = getattr(o, "lane", None)
-            if isinstance(o, ControlledVehicle) and lane is not None:
+            if isinstance(o, ControlledVehicle) and type(lane) is StraightLane and not o.route:
+                # What highway-env's prediction computes for a vehicle with no route (it
+                # follows its current lane, extended past its end), as one array operation.
+                s0 = lane.local_coordinates(o.position)[0]
+                arc = s0 + o.speed * times
+                out[row, :, :2] = lane.start + arc[:, None] * lane.direction
+                out[row, :, 2] = lane.heading
+            elif isinstance(o, ControlledVehicle) and lane is not None:
                 try:
                     positions, headings = o.predict_trajectory_constant_speed(times)
                 except (IndexError, KeyError):
