@@ -335,19 +335,17 @@ def boxes_overlap(
     size_a = np.asarray(size_a, dtype=float)
     size_b = np.asarray(size_b, dtype=float)
     d = np.asarray(center_b, dtype=float) - np.asarray(center_a, dtype=float)
-    ua = np.stack([np.cos(ha), np.sin(ha)], axis=-1)
-    va = np.stack([-np.sin(ha), np.cos(ha)], axis=-1)
-    ub = np.stack([np.cos(hb), np.sin(hb)], axis=-1)
-    vb = np.stack([-np.sin(hb), np.cos(hb)], axis=-1)
+    dx, dy = d[..., 0], d[..., 1]
+    ca, sa, cb, sb = np.cos(ha), np.sin(ha), np.cos(hb), np.sin(hb)
     la, wa = 0.5 * size_a[..., 0], 0.5 * size_a[..., 1]
     lb, wb = 0.5 * size_b[..., 0], 0.5 * size_b[..., 1]
-
-    def dot(x: FloatArray, y: FloatArray) -> FloatArray:
-        return np.sum(x * y, axis=-1)
-
-    separated = np.zeros(np.broadcast(d[..., 0], ha, hb).shape, dtype=bool)
-    for axis in (ua, va, ub, vb):
-        reach_a = la * np.abs(dot(ua, axis)) + wa * np.abs(dot(va, axis))
-        reach_b = lb * np.abs(dot(ub, axis)) + wb * np.abs(dot(vb, axis))
-        separated |= np.abs(dot(d, axis)) >= reach_a + reach_b
-    return ~separated
+    # The axes' dot products through the heading difference: u_a . u_b = v_a . v_b = cos,
+    # v_a . u_b = -(u_a . v_b) = sin.
+    cos = np.abs(ca * cb + sa * sb)
+    sin = np.abs(ca * sb - sa * cb)
+    return (
+        (np.abs(dx * ca + dy * sa) < la + lb * cos + wb * sin)  # along A
+        & (np.abs(dy * ca - dx * sa) < wa + lb * sin + wb * cos)  # across A
+        & (np.abs(dx * cb + dy * sb) < la * cos + wa * sin + lb)  # along B
+        & (np.abs(dy * cb - dx * sb) < la * sin + wa * cos + wb)  # across B
+    )
