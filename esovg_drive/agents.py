@@ -181,6 +181,15 @@ def _normalise(value: float, lo: float, hi: float) -> float:
     return float(np.clip(2.0 * (value - lo) / (hi - lo) - 1.0, -1.0, 1.0))
 
 
+_CROSSING_TIMES = np.arange(1, CROSSING_STEPS + 1) * (CROSSING_HORIZON_S / CROSSING_STEPS)
+_CROSSING_TIMES.flags.writeable = False
+
+
+def _turn(headings: np.ndarray, heading: float) -> np.ndarray:
+    """``|headings - heading|`` wrapped into ``[0, pi]``, rad."""
+    return np.abs((headings - heading + np.pi) % (2 * np.pi) - np.pi)
+
+
 class PlanningAgent:
     """Replans with ESOVG (or the full VG) every step and follows the path with pure pursuit."""
 
@@ -254,12 +263,13 @@ class PlanningAgent:
 
     def _cspace(
         self, scene: Any
-    ) -> tuple[list[Polygon], HalfPlanes, HalfPlanes, Boxes, np.ndarray]:
+    ) -> tuple[list[Polygon], HalfPlanes, HalfPlanes, Boxes, np.ndarray, np.ndarray]:
         """C-space obstacles of the vehicles near the ego: the swept ones for planning (the
         present one where the swept one covers the ego's centre, and for traffic across
         its way, heading more than ``UNSWEPT_ANGLE_DEG`` off the ego's) as polygons and as
         half-planes, the present ones as half-planes (for the leader), the boxes they come
-        from and their indices in ``scene.others``."""
+        from, their indices in ``scene.others`` and their heading differences from the
+        ego's (rad, in [0, pi])."""
         ego = scene.ego
         others = scene.others
         centre = ego.center[0]
@@ -269,16 +279,17 @@ class PlanningAgent:
         footprint = self.planner.footprint
         horizon = self.planner.prediction_horizon_s
         obstacles = cspace_obstacles(nearby, ego, self.planner.safety_margin_m, horizon, footprint)
+        turn = _turn(nearby.heading, float(ego.heading[0]))
         now = obstacles.present
         # Closed-form rings of the aligned footprint are simple by construction.
         check = footprint != "aligned"
         if len(nearby) == 0 or horizon <= 0:
-            return polygons_from_vertices(obstacles.present_rings, check), now, now, nearby, index
+            polygons = polygons_from_vertices(obstacles.present_rings, check)
+            return polygons, now, now, nearby, index, turn
         planes = obstacles.swept
         # Traffic across the ego's way is not swept: a straight sweep across it (off a
         # roundabout's curve, too) would wall off the road; ``_crossing`` predicts it
         # along its lane instead. A car cutting in at a smaller angle is swept.
-        turn = np.abs((nearby.heading - float(ego.heading[0]) + np.pi) % (2 * np.pi) - np.pi)
         crossing = turn > math.radians(UNSWEPT_ANGLE_DEG)
         covers = np.flatnonzero(contains(planes, centre)[:, 0] | crossing)
         polygons = polygons_from_vertices(obstacles.swept_rings, check)
@@ -292,7 +303,7 @@ class PlanningAgent:
             normal[covers] = np.pad(now.normal[covers], ((0, 0), (0, extra), (0, 0)))
             offset[covers] = np.pad(now.offset[covers], ((0, 0), (0, extra)), constant_values=1)
             planes = HalfPlanes(normal, offset)
-        return polygons, planes, now, nearby, index
+        return polygons, planes, now, nearby, index, turn
 
     def _crossing(
         self,
@@ -302,6 +313,7 @@ class PlanningAgent:
         nearby: Boxes,
         near_index: np.ndarray,
         speed: float,
+        turn: np.ndarray | None = None,
     ) -> tuple[float, float]:
         """Yield to traffic whose way the path takes: the distance along ``path`` (m) to
         where the ego would first overlap such a vehicle, and the closing speed (m/s) of
@@ -313,15 +325,17 @@ class PlanningAgent:
         those beside the ego in another lane (``BESIDE_*``), whose lane the path may cut
         into (leaving a roundabout's inner lane, changing lanes). The ego moves along
         ``path`` at its speed, but at least ``CROSSING_MIN_SPEED_MPS`` (so a waiting ego
-        asks "may I go now?"). Both boxes grow by the safety margin. A crossing conflict
-        the ego can no longer stop before (at its maximum braking) is not yielded to (it
-        is better passed); a vehicle beside is always yielded to, since braking lets it
-        by.
+        asks "may I go now?"). Both boxes grow by the safety margin; ``turn`` is each
+        vehicle's heading difference from the ego's (rad, in [0, pi]) when known. A
+        crossing conflict the ego can no longer stop before (at its maximum braking) is
+        not yielded to (it is better passed); a vehicle beside is always yielded to, since
+        braking lets it by.
         """
         if len(nearby) == 0 or len(path) < 2 or not hasattr(u, "forecast"):
             return math.inf, 0.0
         heading = float(ego.heading[0])
-        turn = np.abs((nearby.heading - heading + np.pi) % (2 * np.pi) - np.pi)
+        if turn is None:
+            turn = _turn(nearby.heading, heading)
         moving = nearby.speed > 0.5
         crosses = (turn > math.radians(CROSSING_ANGLE_DEG)) & moving
         offset = nearby.center - ego.center[0]
@@ -338,17 +352,20 @@ class PlanningAgent:
         chosen = np.flatnonzero(crosses | beside)
         if len(chosen) == 0:
             return math.inf, 0.0
-        segment = np.diff(path, axis=0)
+        segment = path[1:] - path[:-1]
         length = np.hypot(segment[:, 0], segment[:, 1])
         keep = length > 0
-        if not keep.any():
-            return math.inf, 0.0
-        times = np.arange(1, CROSSING_STEPS + 1) * (CROSSING_HORIZON_S / CROSSING_STEPS)
+        if not keep.all():
+            if not keep.any():
+                return math.inf, 0.0
+            segment, length = segment[keep], length[keep]
+            points = np.concatenate([path[:1], path[1:][keep]])
+        else:
+            points = path
+        times = _CROSSING_TIMES
         poses = u.forecast(near_index[chosen], times)  # (M, T, 3)
         v_plan = max(speed, CROSSING_MIN_SPEED_MPS)
         arc = v_plan * times
-        segment, length = segment[keep], length[keep]
-        points = np.vstack([path[:1], path[1:][keep]])
         cumulative = np.concatenate([[0.0], np.cumsum(length)])
         k = np.clip(np.searchsorted(cumulative, arc, side="right") - 1, 0, len(length) - 1)
         along = (arc - cumulative[k]) / length[k]  # > 1 past the end: straight on
@@ -356,11 +373,15 @@ class PlanningAgent:
         ego_heading = np.arctan2(segment[k, 1], segment[k, 0])
         margin = 2.0 * self.planner.safety_margin_m
         ego_size = np.array([float(ego.length[0]) + margin, float(ego.width[0]) + margin])
-        other_size = np.stack([nearby.length[chosen], nearby.width[chosen]], axis=-1)
+        other_size = np.empty((len(chosen), 1, 2))
+        other_size[:, 0, 0] = nearby.length[chosen] + margin
+        other_size[:, 0, 1] = nearby.width[chosen] + margin
         overlap = boxes_overlap(
             ego_xy[None], ego_heading[None], ego_size,
-            poses[..., :2], poses[..., 2], other_size[:, None, :] + margin,
+            poses[..., :2], poses[..., 2], other_size,
         )  # fmt: skip
+        if not overlap.any():
+            return math.inf, 0.0
         # How far the ego's centre may travel along the path before the boxes overlap (the
         # last sampled position that is still clear), like the leader's gap.
         stopping = max(speed, 0.0) ** 2 / (2.0 * self.speed.max_decel_mps2)
@@ -478,7 +499,7 @@ class PlanningAgent:
         scene = u.planning_scene()
         ego = scene.ego
         centre = ego.center[0]
-        polygons, planes, present, nearby, near_index = self._cspace(scene)
+        polygons, planes, present, nearby, near_index, turn = self._cspace(scene)
         region = self._planning_region(
             scene.drivable, 0.5 * float(ego.width[0]) + self.planner.road_margin_m, centre
         )
@@ -546,7 +567,7 @@ class PlanningAgent:
                 path = np.vstack([centre, path])
             command = self._steer(centre, heading, speed, path, planes, region)
             gap, closing = self._leader(path, present, nearby, float(ego.heading[0]), speed)
-            gap_x, closing_x = self._crossing(u, path, ego, nearby, near_index, speed)
+            gap_x, closing_x = self._crossing(u, path, ego, nearby, near_index, speed, turn)
             if gap_x < gap:
                 gap, closing = gap_x, closing_x
             accel = idm_acceleration(speed, gap, closing, self._speed_params(u, speed))
@@ -557,7 +578,7 @@ class PlanningAgent:
             command = pure_pursuit(centre, heading, speed, path, self.pursuit)
             lane = np.vstack([centre, path[1:]])
             gap, closing = self._leader(lane, present, nearby, heading, speed)
-            gap_x, closing_x = self._crossing(u, lane, ego, nearby, near_index, speed)
+            gap_x, closing_x = self._crossing(u, lane, ego, nearby, near_index, speed, turn)
             if gap_x < gap:
                 gap, closing = gap_x, closing_x
             if math.isfinite(gap):

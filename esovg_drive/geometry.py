@@ -151,12 +151,17 @@ def equilateral_space(start: FloatArray, goal: FloatArray, rho_deg: float) -> Fl
            [ 2.,  0.],
            [ 1., -1.]])
     """
-    base = goal - start
-    mid = 0.5 * (start + goal)
-    normal = np.array([-base[1], base[0]])
-    c1 = mid + 0.5 * math.tan(math.radians(rho_deg)) * normal
-    c2 = mid - 0.5 * math.tan(math.radians(rho_deg)) * normal
-    return np.array([start, c1, goal, c2])
+    # Plain floats (the same operations as on arrays, a tenth of the time at this size).
+    (sx, sy), (gx, gy) = (
+        np.asarray(start, dtype=float).tolist(),
+        np.asarray(goal, dtype=float).tolist(),
+    )
+    nx, ny = -(gy - sy), gx - sx  # the base line Sp-Tp turned left
+    mx, my = 0.5 * (sx + gx), 0.5 * (sy + gy)
+    half = 0.5 * math.tan(math.radians(rho_deg))
+    return np.array(
+        [[sx, sy], [mx + half * nx, my + half * ny], [gx, gy], [mx - half * nx, my - half * ny]]
+    )
 
 
 def merge_overlapping(

@@ -146,7 +146,8 @@ class _ReplanningMixin:
     # -- what a planner needs ----------------------------------------------------------------
     def _others(self) -> list[Any]:
         """Every other vehicle, then every static object (the rows of the scene's ``others``)."""
-        return [v for v in self.road.vehicles if v is not self.vehicle] + list(self.road.objects)
+        ego = self.vehicle
+        return [v for v in self.road.vehicles if v is not ego] + list(self.road.objects)
 
     def planning_scene(self) -> PlanningScene:
         """The ego, every other vehicle and object, and the road, now."""

@@ -172,7 +172,7 @@ def route_targets(
     """
     lane = network.get_lane(lane_index)
     s, _ = lane.local_coordinates(position)
-    s = max(float(s), 0.0)
+    s = start_s = max(float(s), 0.0)
     remaining = float(distance_m)
     index = lane_index
     travelled = 0.0
@@ -189,7 +189,6 @@ def route_targets(
     n_lanes = len(network.graph[_from][_to])
     s_end = min(s + remaining, float(lane.length))
     anchor = np.asarray(lane.position(s_end, 0.0), dtype=float)
-    start_s = max(float(network.get_lane(lane_index).local_coordinates(position)[0]), 0.0)
     distance = travelled + s_end - (start_s if index == lane_index else 0.0)
     targets = []
     for offset in lane_offsets:
@@ -198,7 +197,8 @@ def route_targets(
             # Abreast of the point on the ego's lane (concentric lanes of a roundabout have
             # different lengths for the same angle).
             target_lane = network.get_lane((_from, _to, k))
-            s_k = float(np.clip(target_lane.local_coordinates(anchor)[0], 0.0, target_lane.length))
+            s_k = float(target_lane.local_coordinates(anchor)[0])
+            s_k = float(min(max(s_k, 0.0), target_lane.length))
             targets.append(
                 Target(
                     point=np.asarray(target_lane.position(s_k, 0.0), dtype=float),
