@@ -566,7 +566,7 @@ class PlanningAgent:
                 # First back into the region, or out of the polygons that cover the ego.
                 path = np.vstack([centre, path])
             command = self._steer(centre, heading, speed, path, planes, region)
-            gap, closing = self._leader(path, present, nearby, float(ego.heading[0]), speed)
+            gap, closing = self._leader(path, present, nearby, speed)
             gap_x, closing_x = self._crossing(u, path, ego, nearby, near_index, speed, turn)
             if gap_x < gap:
                 gap, closing = gap_x, closing_x
@@ -577,7 +577,7 @@ class PlanningAgent:
             path = u.lane_path(max(self.planner.horizon_m, 10.0))
             command = pure_pursuit(centre, heading, speed, path, self.pursuit)
             lane = np.vstack([centre, path[1:]])
-            gap, closing = self._leader(lane, present, nearby, heading, speed)
+            gap, closing = self._leader(lane, present, nearby, speed)
             gap_x, closing_x = self._crossing(u, lane, ego, nearby, near_index, speed, turn)
             if gap_x < gap:
                 gap, closing = gap_x, closing_x
@@ -741,11 +741,11 @@ class PlanningAgent:
         path: np.ndarray,
         present: HalfPlanes,
         nearby: Boxes,
-        heading: float,
         speed: float,
     ) -> tuple[float, float]:
         """Gap (m) along the path, extended along its last segment, to the first present
-        C-space polygon it meets, and the closing speed (m/s); ``inf`` when clear.
+        C-space polygon it meets, and the closing speed (m/s): the ego's speed less the
+        other vehicle's along the path where it is met; ``inf`` when clear.
 
         A C-space polygon's edge is where the ego's centre would touch the other vehicle,
         so the distance along the path to it is the bumper-to-bumper gap.
@@ -760,10 +760,17 @@ class PlanningAgent:
         # A vehicle whose C-space covers the ego is alongside, not ahead on the path.
         along[contains(present, path[0])[:, 0]] = math.inf
         k = int(np.argmin(along))  # the first met (the first polygon on ties)
-        if not math.isfinite(along[k]):
+        gap = float(along[k])
+        if not math.isfinite(gap):
             return math.inf, 0.0
-        closing = speed - float(nearby.speed[k]) * float(np.cos(nearby.heading[k] - heading))
-        return float(along[k]), closing
+        # The leader's speed along the path where it is met (on a curve, a car ahead in
+        # the lane heads along the path there, not along the ego).
+        segment = path[1:] - path[:-1]
+        cumulative = np.cumsum(np.hypot(segment[:, 0], segment[:, 1]))
+        j = min(int(np.searchsorted(cumulative, gap)), len(segment) - 1)
+        tangent = math.atan2(float(segment[j, 1]), float(segment[j, 0]))
+        closing = speed - float(nearby.speed[k]) * math.cos(float(nearby.heading[k]) - tangent)
+        return gap, closing
 
 
 class IdmAgent:

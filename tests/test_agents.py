@@ -613,3 +613,24 @@ def test_with_no_path_the_agent_brakes_for_what_is_ahead_no_harder_than_it_needs
     assert decel["empty"] == pytest.approx(-comfortable, abs=1e-5)
     assert -comfortable < decel["moving"] <= 0.0
     assert decel["stopped"] < decel["moving"]
+
+
+def test_the_leader_closing_speed_is_taken_along_the_path_where_it_is_met() -> None:
+    # The ego at 10 m/s at the start of a quarter circle of radius 20 m; a car on the
+    # circle 60 degrees on, driving along it at 10 m/s. Its heading is 60 degrees off the
+    # ego's, but along the path where it is met it drives as fast as the ego: no closing.
+    # The same car standing still closes at the ego's full speed.
+    from esovg_drive.cspace import cspace_obstacles
+
+    agent = planning_agent("esovg")
+    angles = np.radians(np.linspace(-90.0, 0.0, 31))
+    path = np.column_stack([20.0 * np.cos(angles), 20.0 + 20.0 * np.sin(angles)])  # from (0, 0)
+    ego = _boxes([(0.0, 0.0, 0.0, 5.0, 2.0, 10.0)])
+    phi = np.radians(-30.0)
+    where = (20.0 * np.cos(phi), 20.0 + 20.0 * np.sin(phi))
+    for speed, expected in ((10.0, 0.0), (0.0, 10.0)):
+        car = _boxes([(*where, phi + np.pi / 2, 5.0, 2.0, speed)])
+        present = cspace_obstacles(car, ego, 0.3, 0.0, "aligned").present
+        gap, closing = agent._leader(path, present, car, 10.0)
+        assert 10.0 < gap < 20.0 * np.radians(60.0)
+        assert closing == pytest.approx(expected, abs=0.6)
