@@ -41,6 +41,10 @@ def _is_number(value: Any) -> bool:
 
 def _number(value: Any, name: str, *, allow_inf: bool = False) -> float:
     """``value`` as a float; ``ValueError`` naming ``name`` when it is no number or NaN."""
+    if type(value) is float:  # the common case, checked as below without the type tests
+        if math.isnan(value) or (not allow_inf and math.isinf(value)):
+            raise ValueError(f"{name}: must be finite, got {value}")
+        return value
     if not _is_number(value):
         raise ValueError(f"{name}: expected a number, got {value!r}")
     number = float(value)
@@ -73,7 +77,8 @@ def _as_point(value: Any, name: str) -> FloatArray:
         raise ValueError(f"{name}: expected an (x, y) pair of numbers, got {value!r}") from exc
     if point.shape != (2,):
         raise ValueError(f"{name}: expected an (x, y) pair, got shape {point.shape}")
-    if not np.all(np.isfinite(point)):
+    x, y = point.tolist()
+    if not (math.isfinite(x) and math.isfinite(y)):
         raise ValueError(f"{name}: coordinates must be finite, got {point.tolist()}")
     return point
 
@@ -85,7 +90,7 @@ def _as_path(value: Any) -> FloatArray:
         raise ValueError("path: expected a (K, 2) array of points") from exc
     if path.ndim != 2 or path.shape[1] != 2 or len(path) < 1:
         raise ValueError(f"path: expected a (K, 2) array with K >= 1, got shape {path.shape}")
-    if not np.all(np.isfinite(path)):
+    if not np.isfinite(path).all():
         raise ValueError("path: coordinates must be finite")
     return path
 
@@ -125,19 +130,15 @@ def rear_axle(center: Any, heading_rad: float, wheelbase_m: float) -> FloatArray
     return c - half * np.array([math.cos(psi), math.sin(psi)])
 
 
-@dataclass(frozen=True)
-class _Projection:
-    segment: int
-    """Index of the segment holding the closest point (0 when the path is one point)."""
-    t: float
-    """Parameter of the closest point on that segment: in [0, 1], or above 1 on the last
-    segment's extension past the goal."""
-    point: FloatArray
-    distance_m: float
+#: A closest point of a path, as :func:`_project` gives it: ``(segment, t, x, y,
+#: distance_m)``; ``segment`` is the index of the segment holding it (0 when the path is one
+#: point), ``t`` its parameter on that segment (in [0, 1], or above 1 on the last segment's
+#: extension past the goal), ``(x, y)`` the point.
+_Projection = tuple[int, float, float, float, float]
 
 
-def _project(path: FloatArray, position: FloatArray) -> _Projection:
-    """Closest point of the polyline ``path`` to ``position`` (first one on ties).
+def _project(points: list[list[float]], px: float, py: float) -> _Projection:
+    """Closest point of the polyline ``points`` to ``(px, py)`` (first one on ties).
 
     When that point is the goal and the last segment has a direction, the projection
     continues along the segment's extension: a position past the goal projects onto the
@@ -146,11 +147,9 @@ def _project(path: FloatArray, position: FloatArray) -> _Projection:
 
     Plain floats: paths are a few vertices long, where numpy's per-call cost dominates.
     """
-    px, py = float(position[0]), float(position[1])
-    points = path.tolist()
     if len(points) == 1:
         x0, y0 = points[0]
-        return _Projection(0, 0.0, path[0].copy(), math.hypot(px - x0, py - y0))
+        return 0, 0.0, x0, y0, math.hypot(px - x0, py - y0)
     best = (math.inf, 0, 0.0, 0.0, 0.0, 0.0)  # distance, segment, t, clipped t, foot x, y
     for i in range(len(points) - 1):
         (ax, ay), (bx, by) = points[i], points[i + 1]
@@ -166,20 +165,21 @@ def _project(path: FloatArray, position: FloatArray) -> _Projection:
     if i == len(points) - 2 and t > 1.0:  # past the goal: onto the extension
         (ax, ay), (bx, by) = points[i], points[i + 1]
         x, y = ax + t * (bx - ax), ay + t * (by - ay)
-        return _Projection(i, t, np.array([x, y]), math.hypot(px - x, py - y))
-    return _Projection(i, c, np.array([fx, fy]), dist)
+        return i, t, x, y, math.hypot(px - x, py - y)
+    return i, c, fx, fy, dist
 
 
 def _lookahead(
-    path: FloatArray, position: FloatArray, distance_m: float
-) -> tuple[FloatArray, _Projection]:
-    projection = _project(path, position)
-    points = path.tolist()
+    points: list[list[float]], px: float, py: float, distance_m: float
+) -> tuple[float, float, _Projection]:
+    """The look-ahead point ``(x, y)`` of :func:`lookahead_point` and the projection."""
+    projection = _project(points, px, py)
     if len(points) == 1:
-        return path[0].copy(), projection
-    px, py = float(position[0]), float(position[1])
+        x0, y0 = points[0]
+        return x0, y0, projection
+    segment, t_projection, foot_x, foot_y, foot_m = projection
     last = len(points) - 2
-    for j in range(projection.segment, last + 1):
+    for j in range(segment, last + 1):
         (ax, ay), (bx, by) = points[j], points[j + 1]
         dx, dy = bx - ax, by - ay
         length_sq = dx * dx + dy * dy
@@ -196,17 +196,18 @@ def _lookahead(
         if chord_sq < 0:
             continue
         half = math.sqrt(chord_sq) / length
-        low = projection.t if j == projection.segment else 0.0
+        low = t_projection if j == segment else 0.0
         high = math.inf if j == last else 1.0  # extend the last segment beyond the goal
         for root in (s_foot - half, s_foot + half):
             if low - _EPS <= root <= high + _EPS:
                 s = min(max(root, low), high)
-                return np.array([ax + s * dx, ay + s * dy]), projection
+                return ax + s * dx, ay + s * dy, projection
     # No point of the (extended) path ahead lies at distance_m: either the path ends inside
     # the circle without an extension, or the whole path is farther away.
-    if projection.distance_m < distance_m:
-        return path[-1].copy(), projection
-    return projection.point.copy(), projection
+    if foot_m < distance_m:
+        x_end, y_end = points[-1]
+        return x_end, y_end, projection
+    return foot_x, foot_y, projection
 
 
 def lookahead_point(path: Any, position: Any, distance_m: float) -> FloatArray:
@@ -243,7 +244,9 @@ def lookahead_point(path: Any, position: Any, distance_m: float) -> FloatArray:
     distance = _number(distance_m, "distance_m")
     if distance < 0:
         raise ValueError(f"distance_m: must be >= 0, got {distance}")
-    return _lookahead(polyline, xy, distance)[0]
+    x, y = xy.tolist()
+    target_x, target_y, _ = _lookahead(polyline.tolist(), x, y, distance)
+    return np.array([target_x, target_y])
 
 
 # --- pure pursuit ---------------------------------------------------------------------------
@@ -325,27 +328,30 @@ def pure_pursuit(
     polyline = _as_path(path)
     psi = _number(heading_rad, "heading_rad")
     speed = _number(speed_mps, "speed_mps")
-    rear = rear_axle(center, psi, params.wheelbase_m)
+    # rear_axle(center, psi, params.wheelbase_m) in plain floats (the same operations).
+    cx, cy = _as_point(center, "center").tolist()
+    half = 0.5 * float(params.wheelbase_m)  # a finite number: checked by the params
+    rear_x, rear_y = cx - half * math.cos(psi), cy - half * math.sin(psi)
     lookahead = params.lookahead_gain_s * max(speed, 0.0) + params.lookahead_min_m
-    target, projection = _lookahead(polyline, rear, lookahead)
-    chord = target - rear
-    chord_m = float(np.hypot(*chord))
+    points = polyline.tolist()
+    target_x, target_y, projection = _lookahead(points, rear_x, rear_y, lookahead)
+    chord_x, chord_y = target_x - rear_x, target_y - rear_y
+    chord_m = float(np.hypot(chord_x, chord_y))  # numpy's hypot, as before: not math.hypot
     if chord_m > 0:
-        alpha = wrap_angle(math.atan2(chord[1], chord[0]) - psi)
+        alpha = wrap_angle(math.atan2(chord_y, chord_x) - psi)
         steering = math.atan(2.0 * params.wheelbase_m * math.sin(alpha) / chord_m)
     else:
         alpha = steering = 0.0
     limit = params.max_steering_rad
     steering = min(max(steering, -limit), limit)
-    cross_track = projection.distance_m
-    if len(polyline) > 1:
-        d = polyline[projection.segment + 1] - polyline[projection.segment]
-        off = rear - projection.point
-        if d[0] * off[1] - d[1] * off[0] < 0:
+    segment, _, foot_x, foot_y, cross_track = projection
+    if len(points) > 1:
+        (ax, ay), (bx, by) = points[segment], points[segment + 1]
+        if (bx - ax) * (rear_y - foot_y) - (by - ay) * (rear_x - foot_x) < 0:
             cross_track = -cross_track
     return SteeringCommand(
         steering_rad=float(steering),
-        lookahead_point=_readonly(np.asarray(target, dtype=np.float64)),
+        lookahead_point=_readonly(np.array([target_x, target_y])),
         lookahead_m=float(lookahead),
         alpha_rad=float(alpha),
         cross_track_m=float(cross_track),

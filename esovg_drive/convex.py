@@ -14,6 +14,7 @@ immaterial (targets 1 m short of a polygon, the leader's gap, the steering chord
 
 from __future__ import annotations
 
+import functools
 import itertools
 import math
 from dataclasses import dataclass
@@ -22,6 +23,9 @@ import numpy as np
 from numpy.typing import NDArray
 
 from esovg_drive.geometry import FloatArray
+
+_all = np.logical_and.reduce
+_max = np.maximum.reduce
 
 
 @dataclass(frozen=True)
@@ -79,23 +83,61 @@ def contains(planes: HalfPlanes, points: FloatArray) -> NDArray[np.bool_]:
     """``(N, P)``: whether each point lies in each polygon's interior (boundary excluded)."""
     p = np.asarray(points, dtype=float).reshape(-1, 2)
     side = planes.normal @ p.T  # (N, V, P)
-    return np.all(side < planes.offset[..., None], axis=1)
+    return _all(side < planes.offset[..., None], axis=1)
+
+
+@functools.lru_cache(maxsize=256)
+def _bounds_template(v: int, n: int, s: int) -> FloatArray:
+    """``(V + 1, 2, N, S)`` starting bounds for :func:`_clip`: ``-inf`` for each edge and a
+    last row ``(0, -1)``, the segment's own ends (read-only; copy it)."""
+    template = np.full((v + 1, 2, n, s), -np.inf)
+    template[v, 1] = -1.0
+    template[v, 0] = 0.0
+    template.setflags(write=False)
+    return template
 
 
 def _clip(
     planes: HalfPlanes, a: FloatArray, b: FloatArray, strict: bool
-) -> tuple[FloatArray, FloatArray, NDArray[np.bool_]]:
-    """Per segment ``a[s] -> b[s]`` and polygon: the parameter range ``(lo, hi)`` of the
-    segment's line inside the polygon, and whether the line meets it at all."""
+) -> tuple[FloatArray, FloatArray, FloatArray]:
+    """Per polygon and segment ``a[s] -> b[s]``: the segment's parameter range inside the
+    polygon as ``(N, S)`` arrays ``(enter, -exit)``, where ``enter = max(lo, 0)`` and ``exit
+    = min(hi, 1)`` for the range ``(lo, hi)`` of the segment's line; ``enter`` is NaN
+    where the line runs parallel to an edge outside it. The segment meets the polygon
+    where ``enter <= exit``; also returns ``b - a``.
+
+    Edge ``j`` bounds the parameter by ``slack / rate``: from below where ``rate < 0``,
+    from above where ``rate > 0``. The upper bounds are taken negated, as ``slack / (-rate)``
+    (the same quotient, negated exactly), so that one maximum over the edges and the
+    segment's ends gives both; the arrays are edge-major, where numpy reduces fastest.
+
+    The values are those of the former ``(S, N)`` formulation bit for bit: the same two
+    matrix products (the per-polygon blocks only written with another row stride), the
+    same quotients, and maxima and minima, which are exact. (A bound of ``-0.0`` may come
+    out as ``0.0``; only comparisons and ``start + enter * length`` see it.)
+    """
     d = b - a  # (S, 2)
-    rate = planes.normal @ d.T  # (N, V, S)
-    slack = planes.offset[..., None] - planes.normal @ a.T
-    lo = np.divide(slack, rate, out=np.full(rate.shape, -np.inf), where=rate < 0)
-    hi = np.divide(slack, rate, out=np.full(rate.shape, np.inf), where=rate > 0)
-    lo, hi = lo.max(axis=1).T, hi.min(axis=1).T  # (S, N)
+    n, v = planes.offset.shape
+    s = len(d)
+    # planes.normal @ d.T and planes.normal @ a.T, stored edge-major (V, N, S).
+    rates = np.empty((v, 2, n, s))  # [:, 0]: rate, [:, 1]: -rate
+    rate = rates[:, 0]
+    np.matmul(planes.normal, d.T, out=rate.transpose(1, 0, 2))
+    np.negative(rate, out=rates[:, 1])
+    normal_a = np.empty((v, n, s))
+    np.matmul(planes.normal, a.T, out=normal_a.transpose(1, 0, 2))
+    if v == 0:  # as the reductions over no edges did
+        raise ValueError("zero-size array to reduction operation maximum which has no identity")
+    slack = planes.offset.T[..., None] - normal_a  # (V, N, S)
+    bounds = _bounds_template(v, n, s).copy()
+    np.divide(slack[:, None], rates, out=bounds[:v], where=rates < 0)
+    # Parallel to an edge and outside it (on it, if strict): no parameter is inside. NaN
+    # (not inf) marks it: the maximum keeps it, every comparison fails, and NaN * length
+    # raises no warning for a zero-length segment.
     inside = (slack > 0) if strict else (slack >= 0)
-    parallel_ok = ((rate != 0) | inside).all(axis=1).T
-    return lo, hi, parallel_ok
+    np.copyto(bounds[:v, 0], np.nan, where=(rate == 0) > inside)
+    clipped = _max(bounds, axis=0)
+    return clipped[0], clipped[1], d
 
 
 def first_contact(planes: HalfPlanes, polyline: FloatArray) -> FloatArray:
@@ -110,22 +152,25 @@ def first_contact(planes: HalfPlanes, polyline: FloatArray) -> FloatArray:
     n = len(planes)
     if n == 0 or len(line) < 2:
         return np.full(n, np.inf)
-    a, b = line[:-1], line[1:]
-    lo, hi, ok = _clip(planes, a, b, strict=False)
-    enter = np.maximum(lo, 0.0)
-    meets = ok & (enter <= np.minimum(hi, 1.0))
-    length = np.hypot(*(b - a).T)
-    start = np.concatenate([[0.0], np.cumsum(length)[:-1]])
-    along = np.where(meets, start[:, None] + enter * length[:, None], np.inf)
-    return np.asarray(along.min(axis=0))
+    enter, neg_exit, d = _clip(planes, line[:-1], line[1:], strict=False)
+    meets = enter <= -neg_exit  # (N, S)
+    length = np.hypot(d[:, 0], d[:, 1])
+    # Distance to each segment's start: np.cumsum's sequential sums, in plain floats.
+    start, total = [], 0.0
+    for step in length.tolist():
+        start.append(total)
+        total += step
+    along = np.array(start) + enter * length
+    return np.minimum.reduce(along, axis=1, where=meets, initial=np.inf)
 
 
 def crosses_interior(planes: HalfPlanes, a: FloatArray, b: FloatArray) -> NDArray[np.bool_]:
     """``(N,)``: whether the segment ``a -> b`` passes through each polygon's interior
     (running along an edge or touching a vertex does not count)."""
-    lo, hi, ok = _clip(planes, np.asarray(a, float)[None], np.asarray(b, float)[None], True)
-    lo, hi, ok = lo[0], hi[0], ok[0]
-    return np.asarray(ok & (lo < hi) & (lo < 1.0) & (hi > 0.0))
+    a2, b2 = np.asarray(a, float)[None], np.asarray(b, float)[None]
+    enter, neg_exit, _ = _clip(planes, a2, b2, strict=True)
+    # max(lo, 0) < min(hi, 1) is lo < hi, lo < 1 and hi > 0.
+    return (enter < -neg_exit)[:, 0]
 
 
 def polyline_length(polyline: FloatArray) -> float:

@@ -12,6 +12,7 @@ from __future__ import annotations
 
 import itertools
 import math
+import warnings
 
 import numpy as np
 import pytest
@@ -270,6 +271,20 @@ def test_zero_length_legs_are_skipped() -> None:
     square = half_planes(np.array([[[2.0, -1.0], [3.0, -1.0], [3.0, 1.0], [2.0, 1.0]]]))
     line = np.array([[0.0, 0.0], [0.0, 0.0], [1.0, 0.0], [1.0, 0.0], [10.0, 0.0]])
     assert first_contact(square, line)[0] == pytest.approx(2.0, abs=1e-12)
+
+
+def test_parallel_and_zero_length_legs_raise_no_warning() -> None:
+    """Legs parallel to an edge outside it, and zero-length legs, are found to miss (or
+    touch) without a floating-point warning (no 0 / 0, no inf * 0)."""
+    square = half_planes(np.array([[[0.0, 0.0], [4.0, 0.0], [4.0, 4.0], [0.0, 4.0]]]))
+    line = np.array([[-3.0, 5.0], [8.0, 5.0], [8.0, 5.0], [8.0, 4.0], [-3.0, 4.0]])
+    with warnings.catch_warnings():
+        warnings.simplefilter("error")
+        assert first_contact(square, line[:3]).tolist() == [math.inf]
+        assert first_contact(square, line)[0] == pytest.approx(11.0 + 1.0 + 4.0, abs=1e-12)
+        assert not crosses_interior(square, line[0], line[1])[0]
+        assert not crosses_interior(square, line[1], line[2])[0]
+        assert crosses_interior(square, np.array([2.0, 5.0]), np.array([2.0, 3.0]))[0]
 
 
 # --- crosses_interior -------------------------------------------------------------------------
