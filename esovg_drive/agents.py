@@ -28,9 +28,9 @@ The planning agent, each step (world frame, m, s):
 4. Control: rear-axle pure pursuit on the path (look-ahead ``k v + L0``; where the chord to
    the look-ahead point would cut a polygon's corner, the next path vertex is aimed at
    instead), and IDM on the first polygon that the path, extended along its last segment,
-   runs into, or on the first point of the path where the ego would meet crossing traffic
-   or a vehicle beside it in another lane (both predicted along their lanes), whichever is
-   nearer.
+   runs into (closing at the ego's speed less the other's along the path there), or on the
+   first point of the path where the ego would meet crossing traffic or a vehicle beside it
+   in another lane (both predicted along their lanes), whichever is nearer.
 5. No path: keep the lane (pure pursuit on the lane's centre line) and brake: as IDM would
    (never speeding up) for the leader and the crossing traffic of step 4 on that line, so
    no harder than they need, or at the comfortable deceleration when there is neither.
