@@ -287,9 +287,10 @@ class PlanningAgent:
             polygons = polygons_from_vertices(obstacles.present_rings, check)
             return polygons, now, now, nearby, index, turn
         planes = obstacles.swept
-        # Traffic across the ego's way is not swept: a straight sweep across it (off a
-        # roundabout's curve, too) would wall off the road; ``_crossing`` predicts it
-        # along its lane instead. A car cutting in at a smaller angle is swept.
+        # Traffic across the ego's way (or oncoming) is not swept: a straight sweep across
+        # it (off a roundabout's curve, too) would wall off the road; ``_crossing``
+        # predicts it along its lane instead when it moves, and a standing car's present
+        # polygon is a leader like any other. A car cutting in at a smaller angle is swept.
         crossing = turn > math.radians(UNSWEPT_ANGLE_DEG)
         covers = np.flatnonzero(contains(planes, centre)[:, 0] | crossing)
         polygons = polygons_from_vertices(obstacles.swept_rings, check)
@@ -766,7 +767,11 @@ class PlanningAgent:
         # The leader's speed along the path where it is met (on a curve, a car ahead in
         # the lane heads along the path there, not along the ego).
         segment = path[1:] - path[:-1]
-        cumulative = np.cumsum(np.hypot(segment[:, 0], segment[:, 1]))
+        length = np.hypot(segment[:, 0], segment[:, 1])
+        moving = length > 0
+        if not moving.any():
+            return gap, speed  # a path of one point: no direction to project on
+        segment, cumulative = segment[moving], np.cumsum(length[moving])
         j = min(int(np.searchsorted(cumulative, gap)), len(segment) - 1)
         tangent = math.atan2(float(segment[j, 1]), float(segment[j, 0]))
         closing = speed - float(nearby.speed[k]) * math.cos(float(nearby.heading[k]) - tangent)

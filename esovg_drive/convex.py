@@ -86,7 +86,7 @@ def contains(planes: HalfPlanes, points: FloatArray) -> NDArray[np.bool_]:
     return _all(side < planes.offset[..., None], axis=1)
 
 
-@functools.lru_cache(maxsize=256)
+@functools.lru_cache(maxsize=16)
 def _bounds_template(v: int, n: int, s: int) -> FloatArray:
     """``(V + 1, 2, N, S)`` starting bounds for :func:`_clip`: ``-inf`` for each edge and a
     last row ``(0, -1)``, the segment's own ends (read-only; copy it)."""

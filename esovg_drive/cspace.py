@@ -322,7 +322,8 @@ def boxes_overlap(
 
     ``center_*`` are ``(..., 2)``, ``heading_*`` ``(...)`` in radians and ``size_*``
     ``(..., 2)`` as ``(length, width)`` in metres. Separating-axis test on the four edge
-    normals; boxes that only touch do not overlap.
+    normals, in plain floating point: boxes that only touch do not overlap when their sides
+    are axis-aligned, and are found either way within rounding otherwise.
 
     >>> a = (np.zeros(2), 0.0, np.array([4.0, 2.0]))
     >>> bool(boxes_overlap(*a, np.array([2.9, 0.0]), np.pi / 2, np.array([4.0, 2.0])))

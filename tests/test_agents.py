@@ -15,6 +15,9 @@ from shapely.geometry import LineString, Point
 
 import esovg_drive  # noqa: F401  (registers the ids)
 from esovg_drive.agents import (
+    BESIDE_AHEAD_M,
+    BESIDE_BEHIND_M,
+    BESIDE_MIN_OFFSET_M,
     CLIP_MIN_VERTICES,
     IdmAgent,
     PlanningAgent,
@@ -534,14 +537,29 @@ def test_a_car_beside_is_yielded_to_when_the_path_cuts_into_its_lane(behind: flo
     assert agent._crossing(env, keep, ego, beside, np.array([0]), 20.0) == (math.inf, 0.0)
 
 
-def test_a_car_beside_but_well_ahead_or_behind_is_left_to_the_leader_rule() -> None:
+@pytest.mark.parametrize(
+    ("x", "y", "speed"),
+    [
+        (BESIDE_AHEAD_M, 4.0, 15.0),  # just ahead, slower: the ego would run into it
+        (-BESIDE_BEHIND_M, 4.0, 30.0),  # behind, faster: it would run into the ego
+        (-2.0, BESIDE_MIN_OFFSET_M, 22.0),  # close to the side
+    ],
+)
+def test_a_car_beside_is_one_within_the_thresholds_and_none_beyond(
+    x: float, y: float, speed: float
+) -> None:
+    # The same conflicting car, with its position at a threshold (yielded to) and moved just
+    # past it (left to the leader rule and the C-space: not yielded to here).
     agent = planning_agent("esovg")
     ego = _boxes([(0.0, 0.0, 0.0, 5.0, 2.0, 20.0)])
     into = np.array([[0.0, 0.0], [12.0, 4.0], [60.0, 4.0]])
-    for x in (-30.0, 20.0):  # beyond BESIDE_BEHIND_M behind, BESIDE_AHEAD_M ahead
-        car = _boxes([(x, 4.0, 0.0, 5.0, 2.0, 20.0)])
-        result = agent._crossing(_LaneKeepingEnv(car), into, ego, car, np.array([0]), 20.0)
-        assert result == (math.inf, 0.0)
+    past = {BESIDE_AHEAD_M: (x + 1e-6, y), -BESIDE_BEHIND_M: (x - 1e-6, y)}.get(
+        x, (x, BESIDE_MIN_OFFSET_M - 1e-6)
+    )
+    for (cx, cy), yielded in (((x, y), True), (past, False)):
+        car = _boxes([(cx, cy, 0.0, 5.0, 2.0, speed)])
+        gap, _ = agent._crossing(_LaneKeepingEnv(car), into, ego, car, np.array([0]), 20.0)
+        assert math.isfinite(gap) == yielded, (cx, cy)
 
 
 @pytest.mark.parametrize(
