@@ -567,10 +567,7 @@ class PlanningAgent:
                 # First back into the region, or out of the polygons that cover the ego.
                 path = np.vstack([centre, path])
             command = self._steer(centre, heading, speed, path, planes, region)
-            gap, closing = self._leader(path, present, nearby, speed)
-            gap_x, closing_x = self._crossing(u, path, ego, nearby, near_index, speed, turn)
-            if gap_x < gap:
-                gap, closing = gap_x, closing_x
+            gap, closing = self._blocking(u, path, present, ego, nearby, near_index, speed, turn)
             accel = idm_acceleration(speed, gap, closing, self._speed_params(u, speed))
             status = "found"
         else:
@@ -578,10 +575,7 @@ class PlanningAgent:
             path = u.lane_path(max(self.planner.horizon_m, 10.0))
             command = pure_pursuit(centre, heading, speed, path, self.pursuit)
             lane = np.vstack([centre, path[1:]])
-            gap, closing = self._leader(lane, present, nearby, speed)
-            gap_x, closing_x = self._crossing(u, lane, ego, nearby, near_index, speed, turn)
-            if gap_x < gap:
-                gap, closing = gap_x, closing_x
+            gap, closing = self._blocking(u, lane, present, ego, nearby, near_index, speed, turn)
             if math.isfinite(gap):
                 # Stop short of what blocks the lane, no harder than it needs.
                 accel = min(
@@ -736,6 +730,24 @@ class PlanningAgent:
         still to go, and back)."""
         shortfall = max(0.0, self.planner.horizon_m - float(target.distance_m))
         return length_m + self.planner.lane_change_cost_m * abs(target.lane_offset) + 2 * shortfall
+
+    def _blocking(
+        self,
+        u: Any,
+        path: np.ndarray,
+        present: HalfPlanes,
+        ego: Boxes,
+        nearby: Boxes,
+        near_index: np.ndarray,
+        speed: float,
+        turn: np.ndarray,
+    ) -> tuple[float, float]:
+        """Gap (m) and closing speed (m/s) of what the ego must slow for along ``path``:
+        the nearer of the leader (:meth:`_leader`) and the traffic to yield to
+        (:meth:`_crossing`)."""
+        gap, closing = self._leader(path, present, nearby, speed)
+        gap_x, closing_x = self._crossing(u, path, ego, nearby, near_index, speed, turn)
+        return (gap_x, closing_x) if gap_x < gap else (gap, closing)
 
     def _leader(
         self,
