@@ -185,6 +185,17 @@ _CROSSING_TIMES = np.arange(1, CROSSING_STEPS + 1) * (CROSSING_HORIZON_S / CROSS
 _CROSSING_TIMES.flags.writeable = False
 
 
+def _proper_segments(path: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """``path`` (``(K, 2)``, m) without its zero-length segments: its vertices, its
+    segment vectors and their lengths."""
+    segment = path[1:] - path[:-1]
+    length = np.hypot(segment[:, 0], segment[:, 1])
+    keep = length > 0
+    if keep.all():
+        return path, segment, length
+    return np.concatenate([path[:1], path[1:][keep]]), segment[keep], length[keep]
+
+
 def _turn(headings: np.ndarray, heading: float) -> np.ndarray:
     """``|headings - heading|`` wrapped into ``[0, pi]``, rad."""
     return np.abs((headings - heading + np.pi) % (2 * np.pi) - np.pi)
@@ -353,16 +364,9 @@ class PlanningAgent:
         chosen = np.flatnonzero(crosses | beside)
         if len(chosen) == 0:
             return math.inf, 0.0
-        segment = path[1:] - path[:-1]
-        length = np.hypot(segment[:, 0], segment[:, 1])
-        keep = length > 0
-        if not keep.all():
-            if not keep.any():
-                return math.inf, 0.0
-            segment, length = segment[keep], length[keep]
-            points = np.concatenate([path[:1], path[1:][keep]])
-        else:
-            points = path
+        points, segment, length = _proper_segments(path)
+        if len(length) == 0:
+            return math.inf, 0.0
         times = _CROSSING_TIMES
         poses = u.forecast(near_index[chosen], times)  # (M, T, 3)
         v_plan = max(speed, CROSSING_MIN_SPEED_MPS)
@@ -778,13 +782,10 @@ class PlanningAgent:
             return math.inf, 0.0
         # The leader's speed along the path where it is met (on a curve, a car ahead in
         # the lane heads along the path there, not along the ego).
-        segment = path[1:] - path[:-1]
-        length = np.hypot(segment[:, 0], segment[:, 1])
-        moving = length > 0
-        if not moving.any():
+        _, segment, length = _proper_segments(path)
+        if len(length) == 0:
             return gap, speed  # a path of one point: no direction to project on
-        segment, cumulative = segment[moving], np.cumsum(length[moving])
-        j = min(int(np.searchsorted(cumulative, gap)), len(segment) - 1)
+        j = min(int(np.searchsorted(np.cumsum(length), gap)), len(segment) - 1)
         tangent = math.atan2(float(segment[j, 1]), float(segment[j, 0]))
         closing = speed - float(nearby.speed[k]) * math.cos(float(nearby.heading[k]) - tangent)
         return gap, closing
