@@ -572,7 +572,8 @@ class PlanningAgent:
                 path = np.vstack([centre, path])
             command = self._steer(centre, heading, speed, path, planes, region)
             gap, closing = self._blocking(u, path, present, ego, nearby, near_index, speed, turn)
-            accel = idm_acceleration(speed, gap, closing, self._speed_params(u, speed))
+            params = self._speed_params(u, speed, np.asarray(result.path))
+            accel = idm_acceleration(speed, gap, closing, params)
             status = "found"
         else:
             result = last_result
@@ -645,10 +646,13 @@ class PlanningAgent:
         command = pure_pursuit(centre, heading, speed, path, self.pursuit)
         if len(path) < 2:
             return command
-        if region is not None and shapely.intersects_xy(region, centre[0], centre[1]):
+        if region is not None:
+            # From the ego, or where the path re-enters the region when the ego is outside.
+            inside = shapely.intersects_xy(region, centre[0], centre[1])
+            anchor = centre if inside else path[1]
             reach = command.lookahead_m
             while reach > MIN_LOOKAHEAD_M and not region.covers(
-                LineString([centre, command.lookahead_point])
+                LineString([anchor, command.lookahead_point])
             ):
                 reach = max(0.7 * reach, MIN_LOOKAHEAD_M)
                 params = dataclasses.replace(
@@ -718,12 +722,18 @@ class PlanningAgent:
         tried.append(result.timings)
         return result, spent + scene.prepare_s - before, tried
 
-    def _speed_params(self, u: Any, speed: float) -> SpeedParams:
-        """IDM settings with the desired speed held to what the lane's curves ahead allow
-        (within braking distance at the comfortable deceleration, plus 20 m)."""
+    def _speed_params(self, u: Any, speed: float, path: np.ndarray | None = None) -> SpeedParams:
+        """IDM settings with the desired speed held to what the curves ahead allow: the
+        lane's (within braking distance at the comfortable deceleration, plus 20 m) and the
+        planned ``path``'s, whose corners (taken as the circle through each vertex and its
+        neighbours) are where it bends more than the lane, as leaving a roundabout."""
         decel = self.controller.comfortable_decel_mps2
+        a_lat = self.controller.max_lateral_accel_mps2
         reach = max(speed, 0.0) ** 2 / (2.0 * decel) + 20.0
-        limit = curve_speed_limit(u.lane_path(reach), self.controller.max_lateral_accel_mps2, decel)
+        limit = curve_speed_limit(u.lane_path(reach), a_lat, decel)
+        if path is not None and len(path) >= 3:
+            points, _, _ = _proper_segments(path)
+            limit = min(limit, curve_speed_limit(points, a_lat, decel))
         if limit >= self.speed.target_speed_mps:
             return self.speed
         return dataclasses.replace(self.speed, target_speed_mps=max(limit, 1.0))

@@ -486,9 +486,11 @@ def curve_speed_limit(points: Any, max_lateral_accel_mps2: float, decel_mps2: fl
     ``points`` is a ``(K, 2)`` polyline starting at the vehicle (world frame, metres),
     such as a lane's centre line sampled every few metres. Each interior vertex ``b``
     gets the Menger curvature ``k = 2 |(b - a) x (c - b)| / (|b - a| |c - b| |c - a|)`` of
-    it and its neighbours, allowing ``sqrt(a_lat / k)`` there; braking at ``decel_mps2``
-    over the arc length ``s`` to it raises that to ``sqrt(a_lat / k + 2 decel s)`` now.
-    Returns ``inf`` for a straight (or too short) polyline.
+    it and its neighbours, allowing ``sqrt(a_lat / k)`` on the arc ``a b c``; braking at
+    ``decel_mps2`` over the arc length ``s`` to where that arc begins (``a``) raises that
+    to ``sqrt(a_lat / k + 2 decel s)`` now. A vehicle already on a curve (the first vertex
+    is where it is) is held to the curve's own limit. Returns ``inf`` for a straight (or
+    too short) polyline.
 
     Examples
     --------
@@ -514,7 +516,7 @@ def curve_speed_limit(points: Any, max_lateral_accel_mps2: float, decel_mps2: fl
     ok = denominator > 0
     curvature = np.zeros(len(cross))
     curvature[ok] = 2.0 * cross[ok] / denominator[ok]
-    arc = np.cumsum(length)[:-1]  # arc length to each interior vertex
+    arc = np.concatenate([[0.0], np.cumsum(length)[:-2]])  # to each vertex's arc start
     bent = curvature > 0
     if not bent.any():
         return math.inf

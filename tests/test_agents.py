@@ -652,3 +652,66 @@ def test_the_leader_closing_speed_is_taken_along_the_path_where_it_is_met() -> N
         gap, closing = agent._leader(path, present, car, 10.0)
         assert 10.0 < gap < 20.0 * np.radians(60.0)
         assert closing == pytest.approx(expected, abs=0.6)
+
+
+def test_alone_on_the_roundabout_the_ego_takes_its_exit_within_the_lateral_limit() -> None:
+    # The route leaves the ring at its north exit. The ego must keep its route where the
+    # exit leaves the outer lane (highway-env's nearest lane there is the ring), stay on
+    # the single-lane exit, and hold curves, the ring's and the path's own corners into
+    # the exit, to max_lateral_accel_mps2 (measured: speed times yaw rate).
+    env = gym.make("esovg_drive/Roundabout-v0", config={"duration": 15})
+    env.reset(seed=0)
+    u = env.unwrapped
+    u.road.vehicles = [u.vehicle]
+    agent = planning_agent()
+    agent.reset(env)
+    headings, speeds, roads = [], [], []
+    done = False
+    while not done:
+        _, _, terminated, truncated, info = env.step(agent.act(env))
+        assert not info["offroad"]
+        headings.append(float(u.vehicle.heading))
+        speeds.append(float(u.vehicle.speed))
+        roads.append(u.ego_lane_index()[:2])
+        done = terminated or truncated
+    env.close()
+    assert truncated and not terminated
+    assert ("nx", "nxs") in roads and roads[-1] == ("nxs", "nxr")
+    assert ("nx", "ne") not in roads  # never on the ring past the exit
+    yaw_rate = np.diff(np.unwrap(headings)) * u.config["simulation_frequency"]
+    lateral = np.abs(np.asarray(speeds[1:]) * yaw_rate)
+    limit = agent.controller.max_lateral_accel_mps2
+    # The limit is set on the lane's centre line and the path's vertices; the path hugs
+    # the inside of the ring a little tighter (measured: up to 4.4 m/s^2 for 4).
+    assert lateral.max() <= 1.15 * limit
+
+
+def test_a_corner_of_the_planned_path_lowers_the_desired_speed() -> None:
+    # On a straight lane the lane allows the target speed; a path that turns 40 degrees
+    # 10 m ahead (as into a roundabout's exit) holds the desired speed to the circle
+    # through the corner and its neighbours, with braking room to where that arc begins.
+    from esovg_drive.control import curve_speed_limit
+
+    env, u = empty_highway()
+    agent = planning_agent()
+    agent.reset(env)
+    speed = 20.0
+    free = agent._speed_params(u, speed)
+    assert free.target_speed_mps == agent.speed.target_speed_mps
+    x, y = (float(c) for c in u.vehicle.position)
+    turn = math.radians(40.0)
+    path = np.array(
+        [[x, y], [x + 10.0, y], [x + 10.0 + 10.0 * math.cos(turn), y + 10.0 * math.sin(turn)]]
+    )
+    held = agent._speed_params(u, speed, path).target_speed_mps
+    a_lat = agent.controller.max_lateral_accel_mps2
+    expected = curve_speed_limit(path, a_lat, agent.controller.comfortable_decel_mps2)
+    assert held == pytest.approx(expected)
+    # The circle through the three points: radius |c - a| / (2 sin 40 deg), no braking room.
+    radius = float(np.hypot(*(path[2] - path[0]))) / (2.0 * math.sin(turn))
+    assert held == pytest.approx(math.sqrt(a_lat * radius))
+    assert held < 0.5 * agent.speed.target_speed_mps
+    # A straight path changes nothing; zero-length segments are dropped.
+    straight = np.array([[x, y], [x, y], [x + 30.0, y], [x + 60.0, y]])
+    assert agent._speed_params(u, speed, straight).target_speed_mps == free.target_speed_mps
+    env.close()

@@ -723,12 +723,13 @@ def test_curve_speed_limit_on_a_circle_is_sqrt_of_lateral_accel_times_radius(
 ) -> None:
     angles = np.linspace(0.0, 1.2, 25)
     arc = np.column_stack([radius * np.sin(angles), radius - radius * np.cos(angles)])
-    # Without braking room the first interior vertex decides; with it, a curve further
-    # away allows more speed now.
+    # On the curve already: its own limit, whatever the braking room (the first arc starts
+    # where the vehicle is). Before it, braking room to where it begins allows more now.
     assert control.curve_speed_limit(arc, 4.0, 0.0) == pytest.approx(math.sqrt(4.0 * radius))
-    first = radius * (angles[1] - angles[0])
-    expected = math.sqrt(4.0 * radius + 2.0 * 3.0 * 2.0 * math.sin(first / 2 / radius) * radius)
-    assert control.curve_speed_limit(arc, 4.0, 3.0) == pytest.approx(expected, rel=1e-6)
+    assert control.curve_speed_limit(arc, 4.0, 3.0) == pytest.approx(math.sqrt(4.0 * radius))
+    before = np.vstack([[[-10.0, 0.0]], arc])
+    expected = math.sqrt(4.0 * radius + 2.0 * 3.0 * 10.0)
+    assert control.curve_speed_limit(before, 4.0, 3.0) == pytest.approx(expected, rel=1e-9)
 
 
 def test_curve_speed_limit_sees_a_curve_ahead_of_a_straight() -> None:
@@ -737,8 +738,9 @@ def test_curve_speed_limit_sees_a_curve_ahead_of_a_straight() -> None:
     bend = np.column_stack([20 * np.sin(angles), 20 - 20 * np.cos(angles)])
     path = np.vstack([straight, bend])
     limit = control.curve_speed_limit(path, 4.0, 3.0)
-    # The bend (radius 20 m) starts 100 m ahead; its first vertices lie 100-104 m away.
-    assert math.sqrt(80.0 + 2 * 3.0 * 100.0) < limit < math.sqrt(80.0 + 2 * 3.0 * 105.0)
+    # The bend (radius 20 m) starts 100 m ahead: its limit with 100 m of braking room
+    # (the corner where it joins the straight is gentler).
+    assert limit == pytest.approx(math.sqrt(80.0 + 2 * 3.0 * 100.0), rel=1e-9)
     assert control.curve_speed_limit(straight, 4.0, 3.0) == math.inf
     assert control.curve_speed_limit(straight[:2], 4.0, 3.0) == math.inf
 

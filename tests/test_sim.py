@@ -4,6 +4,7 @@ the drivable area, target points, episode ends and rendering, on highway-env its
 from __future__ import annotations
 
 import importlib
+import itertools
 import math
 import subprocess
 import sys
@@ -365,6 +366,50 @@ def test_highway_targets_only_for_the_requested_existing_offsets() -> None:
     place_ego(u, ("0", "1", 0), 300.0)
     assert [t.lane_offset for t in u.targets(60.0, (0,))] == [0]
     assert [t.lane_index[2] for t in u.targets(60.0, (-2, -1, 2, 3))] == [2, 3]
+    env.close()
+
+
+def test_roundabout_ego_keeps_its_route_where_the_exit_leaves_the_ring() -> None:
+    # Just past the north node on the outer lane, the exit (a sine lane) still overlaps the
+    # ring, and highway-env's nearest lane is the ring straight on, off the route: taken as
+    # the ego's lane, the route would be lost and the ego would miss its exit.
+    env = make(ROUNDABOUT)
+    env.reset(seed=0)
+    u = env.unwrapped
+    route = u.config["route"]
+    assert ("nx", "nxs") in set(itertools.pairwise(route))
+    exit_lane = u.road.network.get_lane(("nx", "nxs", 0))
+    place_ego(u, ("nx", "ne", 1), 3.0)  # on the outer ring lane, heading along it
+    assert tuple(u.vehicle.lane_index) == ("nx", "ne", 1)  # highway-env's pick: off route
+    s_exit, r_exit = exit_lane.local_coordinates(u.vehicle.position)
+    assert -5.0 < s_exit < 0.0 and abs(r_exit) < 1.0  # the exit begins just ahead
+    assert u.ego_lane_index() == ("nx", "nxs", 0)
+    assert u.planning_scene().ego_lane == ("nx", "nxs", 0)
+    # The centre line ahead and the targets follow the exit, not the ring.
+    ahead = u.lane_path(30.0)
+    s, r = u.road.network.get_lane(("nxs", "nxr", 0)).local_coordinates(ahead[-1])
+    assert abs(r) < 1e-6 and s > 5.0  # on the straight after the 17 m exit
+    assert all(t.lane_index[:2] in (("nx", "nxs"), ("nxs", "nxr")) for t in u.targets(60.0))
+    env.close()
+
+
+def test_route_lane_is_highway_envs_nearest_where_that_is_on_the_route() -> None:
+    from esovg_drive.sim.road import route_lane_index
+
+    env = make(ROUNDABOUT)
+    env.reset(seed=0)
+    u = env.unwrapped
+    net, route = u.road.network, u.config["route"]
+    # On a ring road of the route, and on ring lanes the route leaves (on the inner lane
+    # the exit is 4 m away; the route's lane just behind holds no point past its end):
+    # highway-env's nearest lane stands.
+    for index, s in ((("se", "ex", 1), 5.0), (("nx", "ne", 0), 2.0), (("ne", "wx", 1), 3.0)):
+        place_ego(u, index, s)
+        closest = tuple(u.vehicle.lane_index)
+        assert closest == index
+        assert route_lane_index(net, closest, u.vehicle.position, u.vehicle.heading, route) == index
+        # Without a route there is nothing to keep.
+        assert route_lane_index(net, closest, u.vehicle.position, u.vehicle.heading, ()) == index
     env.close()
 
 

@@ -61,6 +61,7 @@ from esovg_drive.sim.road import (
     drivable_area,
     junction_flares,
     lane_centerline,
+    route_lane_index,
     route_targets,
 )
 
@@ -175,7 +176,7 @@ class _ReplanningMixin:
             ego=ego_box,
             others=boxes,
             drivable=self._drivable,
-            ego_lane=tuple(ego.lane_index),  # type: ignore[arg-type]
+            ego_lane=self.ego_lane_index(),
             route=tuple(self.config["route"]),
             time_s=float(self.time),
         )
@@ -223,13 +224,26 @@ class _ReplanningMixin:
                 out[row, :, 2] = float(o.heading)
         return out
 
+    def ego_lane_index(self) -> LaneIndex:
+        """The ego's lane along its route (:func:`~esovg_drive.sim.road.route_lane_index`):
+        highway-env's nearest lane, unless that leaves the route where a lane on it holds
+        the ego (at a roundabout's exit)."""
+        ego = self.vehicle
+        return route_lane_index(
+            self.road.network,
+            tuple(ego.lane_index),  # type: ignore[arg-type]
+            np.asarray(ego.position, dtype=float),
+            float(ego.heading),
+            self.config["route"],
+        )
+
     def targets(
         self, distance_m: float, lane_offsets: tuple[int, ...] = (-1, 0, 1)
     ) -> list[Target]:
         """Candidate target points ``distance_m`` ahead along the route, one per nearby lane."""
         return route_targets(
             self.road.network,
-            tuple(self.vehicle.lane_index),  # type: ignore[arg-type]
+            self.ego_lane_index(),
             np.asarray(self.vehicle.position, dtype=float),
             distance_m,
             route=self.config["route"],
@@ -243,7 +257,7 @@ class _ReplanningMixin:
         ego's by default) on ``lane_index`` (the ego's lane by default)."""
         return lane_centerline(
             self.road.network,
-            tuple(lane_index or self.vehicle.lane_index),  # type: ignore[arg-type]
+            lane_index or self.ego_lane_index(),
             np.asarray(self.vehicle.position if position is None else position, dtype=float),
             distance_m,
             route=self.config["route"],

@@ -19,6 +19,10 @@ from esovg_drive.geometry import FloatArray
 
 LaneIndex = tuple[str, str, int]
 
+#: A lane of the route holds the ego from this far before its start (m): a roundabout's
+#: exit begins a few metres off the ring (see :func:`route_lane_index`).
+LANE_ENTRY_M = 5.0
+
 
 def lane_polygon(
     lane: Any, step_m: float = 1.0, extend_start_m: float = 0.0, extend_end_m: float = 0.0
@@ -133,6 +137,39 @@ class Target:
     """Lanes to the left (negative) or right (positive) of the ego's lane index."""
     distance_m: float
     """Distance along the route (on the ego's lane) from the ego's projection, m."""
+
+
+def route_lane_index(
+    network: Any,
+    closest: LaneIndex,
+    position: FloatArray,
+    heading: float,
+    route: Sequence[str] = (),
+) -> LaneIndex:
+    """The ego's lane given its route: ``closest`` (highway-env's nearest lane) unless
+    that lane's road is off the route while a lane of a road on it holds ``position``.
+
+    Where a road leaves another (a roundabout's exit from its outer lane), the two lanes
+    overlap at first and the nearest one is the road straight on: taken as the ego's
+    lane, it would lose the route there and the ego would miss its exit. Among the route's
+    lanes that hold ``position`` (``lane.on_lane``), the one nearest in position and
+    heading (``lane.distance_with_heading``) is returned.
+    """
+    nodes = list(route)
+    roads = list(dict.fromkeys(itertools.pairwise(nodes)))  # in route order
+    if not roads or (closest[0], closest[1]) in roads:
+        return closest
+    point = np.asarray(position, dtype=float)
+    best: tuple[float, LaneIndex] | None = None
+    for _from, _to in roads:
+        for k, lane in enumerate(network.graph.get(_from, {}).get(_to, ())):
+            s, r = lane.local_coordinates(point)
+            if not (-LANE_ENTRY_M <= s <= lane.length and abs(r) <= 0.5 * lane.width_at(s)):
+                continue  # (not ``lane.on_lane``: that holds a lane 5 m past its end, too)
+            cost = float(lane.distance_with_heading(point, heading))
+            if best is None or cost < best[0]:
+                best = (cost, (_from, _to, k))
+    return closest if best is None else best[1]
 
 
 def _next_lane(network: Any, index: LaneIndex, route: Sequence[str]) -> LaneIndex | None:
