@@ -75,6 +75,8 @@ from esovg_drive.sim.road import Target
 WINDOW_MARGIN_M = 30.0
 #: Grid step of the planning region's window (see ``PlanningAgent._planning_region``), m.
 REGION_CELL_M = 25.0
+#: With no path the ego brakes at least this much (m/s^2), harder where IDM needs it.
+NO_PATH_DECEL_MPS2 = 1.0
 #: Shortest pure-pursuit look-ahead distance used to keep the chord on the road, m.
 MIN_LOOKAHEAD_M = 4.0
 #: Crossing traffic (see ``PlanningAgent._crossing``): heading difference, deg; prediction
@@ -592,13 +594,11 @@ class PlanningAgent:
             command = pure_pursuit(centre, heading, speed, path, self.pursuit)
             lane = np.vstack([centre, path[1:]])
             gap, closing = self._blocking(u, lane, present, ego, nearby, near_index, speed, turn)
-            if math.isfinite(gap):
-                # Stop short of what blocks the lane, no harder than it needs.
-                accel = min(
-                    idm_acceleration(speed, gap, closing, self._speed_params(u, speed)), 0.0
-                )
-            else:
-                accel = -self.speed.comfortable_decel_mps2
+            # Slow down, at least gently, and as hard as what blocks the lane needs.
+            accel = min(
+                idm_acceleration(speed, gap, closing, self._speed_params(u, speed)),
+                -NO_PATH_DECEL_MPS2,
+            )
             status = result.status.value if result is not None else "no_free_target"
         accel = no_reverse(accel, speed, 1.0 / float(u.config["simulation_frequency"]))
         (a_lo, a_hi), (s_lo, s_hi) = _action_scale(env)

@@ -19,6 +19,7 @@ from esovg_drive.agents import (
     BESIDE_BEHIND_M,
     BESIDE_MIN_OFFSET_M,
     CLIP_MIN_VERTICES,
+    NO_PATH_DECEL_MPS2,
     IdmAgent,
     PlanningAgent,
     _action_scale,
@@ -618,16 +619,19 @@ def _no_path_agent(monkeypatch) -> PlanningAgent:
 def test_with_no_path_the_agent_brakes_for_what_is_ahead_no_harder_than_it_needs(
     monkeypatch,
 ) -> None:
-    # No path (forced). A car 40 m ahead in the ego's lane at the ego's speed needs little
-    # braking, a car standing 25 m ahead hard braking: IDM's, never speeding up. On an empty
-    # road the reason lies elsewhere and the agent brakes at the comfortable deceleration.
+    # No path (forced): the agent always slows down, at least gently (NO_PATH_DECEL_MPS2),
+    # as on an empty road and behind a car 55 m ahead pulling away at 30 m/s (IDM alone
+    # would brake at 0.8 m/s^2), and as hard as IDM needs behind a car 40 m ahead at the
+    # ego's 25 m/s (inside IDM's desired gap) and, harder still, a car standing 25 m ahead.
     decel = {}
-    for case in ("moving", "stopped", "empty"):
+    for case in ("moving", "far", "stopped", "empty"):
         env, u = empty_highway()
         ego = u.vehicle
         x, y = (float(c) for c in ego.position)
         if case == "moving":
             add_vehicle(u, x + 40.0, y, speed=float(ego.speed))
+        elif case == "far":
+            add_vehicle(u, x + 55.0, y, speed=30.0)
         elif case == "stopped":
             add_vehicle(u, x + 25.0, y, speed=0.0)
         agent = _no_path_agent(monkeypatch)
@@ -638,8 +642,9 @@ def test_with_no_path_the_agent_brakes_for_what_is_ahead_no_harder_than_it_needs
         decel[case] = a_lo + (float(action[0]) + 1.0) * (a_hi - a_lo) / 2.0
         env.close()
     comfortable = agent.speed.comfortable_decel_mps2
-    assert decel["empty"] == pytest.approx(-comfortable, abs=1e-5)
-    assert -comfortable < decel["moving"] <= 0.0
+    assert decel["empty"] == pytest.approx(-NO_PATH_DECEL_MPS2, abs=1e-5)
+    assert decel["far"] == pytest.approx(-NO_PATH_DECEL_MPS2, abs=1e-5)
+    assert -comfortable < decel["moving"] < -NO_PATH_DECEL_MPS2
     assert decel["stopped"] < decel["moving"]
 
 
