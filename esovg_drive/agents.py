@@ -331,9 +331,7 @@ class PlanningAgent:
     ) -> tuple[float, float]:
         """Yield to traffic whose way the path takes: the distance along ``path`` (m) to
         where the ego would first overlap such a vehicle, and the closing speed (m/s) of
-        that point: the ego's speed for a crossing (where the ways cross stays put), the
-        ego's speed less the vehicle's along the path for one beside (it drives on in the
-        lane the path cuts into, a leader there); ``inf`` when there is none.
+        that point, treated as a standing leader; ``inf`` when there is none.
 
         Two kinds of vehicle are predicted along their lanes (:meth:`forecast`) for
         ``CROSSING_HORIZON_S``: those whose heading differs from the ego's by more than
@@ -345,7 +343,10 @@ class PlanningAgent:
         vehicle's heading difference from the ego's (rad, in [0, pi]) when known. A
         crossing conflict the ego can no longer stop before (at its maximum braking) is
         not yielded to (it is better passed); a vehicle beside is always yielded to, since
-        braking lets it by.
+        braking lets it by. Both are standing points to IDM: a car beside is no leader
+        (one coming from behind, faster, must be let by; closing at the ego's speed less
+        its own along the path, the ego cut in front of such cars in 2 of 50 highway-dense
+        episodes and was hit).
         """
         if len(nearby) == 0 or len(path) < 2 or not hasattr(u, "forecast"):
             return math.inf, 0.0
@@ -394,29 +395,20 @@ class PlanningAgent:
         # How far the ego's centre may travel along the path before the boxes overlap (the
         # last sampled position that is still clear), like the leader's gap.
         stopping = max(speed, 0.0) ** 2 / (2.0 * self.speed.max_decel_mps2)
-        gap, closing = math.inf, 0.0
+        gap = math.inf
         for is_beside in (False, True):
-            rows = np.flatnonzero(beside[chosen] == is_beside)
-            hit = np.flatnonzero(overlap[rows].any(axis=0)) if len(rows) else rows
+            rows = overlap[beside[chosen] == is_beside]
+            hit = np.flatnonzero(rows.any(axis=0)) if len(rows) else rows
             if len(hit) == 0:
                 continue
             first = int(hit[0])
             here = float(arc[first - 1]) if first > 0 else 0.0
             if not is_beside and speed > 0.5 and here < stopping:
                 continue  # too late to stop before it: go on
-            if here >= gap:
-                continue
-            gap, closing = here, max(speed, 0.0)  # where the ways cross stays put
-            if is_beside:
-                # It drives on in the lane the path cuts into: a leader there, closing at
-                # the ego's speed less its own along the path where they would meet.
-                j = int(rows[int(np.argmax(overlap[rows, first]))])
-                tangent = float(ego_heading[first])
-                along_path = float(nearby.speed[chosen[j]]) * math.cos(
-                    float(poses[j, first, 2]) - tangent
-                )
-                closing = max(speed, 0.0) - along_path
-        return gap, closing
+            gap = min(gap, here)
+        if math.isinf(gap):
+            return math.inf, 0.0
+        return gap, max(speed, 0.0)
 
     @staticmethod
     def _into_region(centre: np.ndarray, region: Any) -> np.ndarray:

@@ -524,8 +524,7 @@ def test_a_car_beside_is_yielded_to_when_the_path_cuts_into_its_lane(behind: flo
     # The ego at 20 m/s; a car in the next lane (4 m to the side), abreast or a little
     # behind, at 22 m/s. A path into that lane meets it: the ego yields, though far too late
     # to stop before the conflict (the rule that lets crossing traffic be passed does not
-    # apply beside: braking lets the car by), as it would a leader in that lane. A path
-    # that keeps the lane does not meet it.
+    # apply beside: braking lets the car by). A path that keeps the lane does not meet it.
     agent = planning_agent("esovg")
     ego = _boxes([(0.0, 0.0, 0.0, 5.0, 2.0, 20.0)])
     beside = _boxes([(-behind, 4.0, 0.0, 5.0, 2.0, 22.0)])
@@ -534,16 +533,7 @@ def test_a_car_beside_is_yielded_to_when_the_path_cuts_into_its_lane(behind: flo
     gap, closing = agent._crossing(env, into, ego, beside, np.array([0]), 20.0)
     stopping = 20.0**2 / (2.0 * agent.speed.max_decel_mps2)
     assert 0.0 <= gap < stopping
-    # It is a leader in that lane: it closes at the ego's speed less its own along the
-    # path where they meet (heading 0, the path there heading 0 or 18.4 degrees).
-    cut = math.atan2(4.0, 12.0)
-    assert 20.0 - 22.0 - 1e-9 <= closing <= 20.0 - 22.0 * math.cos(cut) + 1e-9
-    slower = _boxes([(-behind, 4.0, 0.0, 5.0, 2.0, 15.0)])
-    gap, closing = agent._crossing(_LaneKeepingEnv(slower), into, ego, slower, np.array([0]), 20.0)
-    if behind < 10.0:
-        assert 20.0 - 15.0 - 1e-9 <= closing <= 20.0 - 15.0 * math.cos(cut) + 1e-9
-    else:  # a slower car 10 m behind is out of the path's way already
-        assert (gap, closing) == (math.inf, 0.0)
+    assert closing == 20.0
     keep = np.array([[0.0, 0.0], [60.0, 0.0]])
     assert agent._crossing(env, keep, ego, beside, np.array([0]), 20.0) == (math.inf, 0.0)
 

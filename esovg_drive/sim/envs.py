@@ -37,7 +37,10 @@ Truncated after ``duration`` seconds (highway 40 s, merge 20 s, roundabout 11 s;
 
 Version History
 ---------------
-v0: first version (highway-env 1.12).
+v0: first version (highway-env 1.12). The ego's lane (``planning_scene().ego_lane``, and
+so ``targets`` and ``lane_path``) keeps to the route where a roundabout's exit leaves the
+ring (before, it took the ring straight on there, and the route was lost); the dynamics,
+observations and rewards are unchanged, so the id stays v0.
 """
 
 from __future__ import annotations
@@ -78,7 +81,7 @@ class PlanningScene:
 
     ``others`` holds every other vehicle and static object (speed 0). ``drivable`` is the
     whole road surface (not shrunk); ``ego_lane`` is the ego's lane index in the road
-    network and ``route`` the node list it follows.
+    network along its route (:meth:`ego_lane_index`) and ``route`` the node list it follows.
     """
 
     ego: Boxes
