@@ -232,13 +232,22 @@ class _ReplanningMixin:
         highway-env's nearest lane, unless that leaves the route where a lane on it holds
         the ego (at a roundabout's exit)."""
         ego = self.vehicle
-        return route_lane_index(
-            self.road.network,
-            tuple(ego.lane_index),  # type: ignore[arg-type]
-            np.asarray(ego.position, dtype=float),
-            float(ego.heading),
-            self.config["route"],
-        )
+        route = tuple(self.config["route"])
+        key = (
+            *(float(c) for c in ego.position), float(ego.heading), tuple(ego.lane_index),
+            route, id(self.road),
+        )  # fmt: skip
+        cached = getattr(self, "_ego_lane", None)
+        if cached is None or cached[0] != key:  # asked several times per step
+            index = route_lane_index(
+                self.road.network,
+                key[3],  # type: ignore[arg-type]
+                np.asarray(ego.position, dtype=float),
+                key[2],
+                route,
+            )
+            self._ego_lane = cached = (key, index)
+        return cached[1]  # type: ignore[no-any-return]
 
     def targets(
         self, distance_m: float, lane_offsets: tuple[int, ...] = (-1, 0, 1)

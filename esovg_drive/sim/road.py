@@ -152,11 +152,12 @@ def route_lane_index(
     Where a road leaves another (a roundabout's exit from its outer lane), the two lanes
     overlap at first and the nearest one is the road straight on: taken as the ego's
     lane, it would lose the route there and the ego would miss its exit. Among the route's
-    lanes that hold ``position`` (``lane.on_lane``), the one nearest in position and
-    heading (``lane.distance_with_heading``) is returned.
+    lanes that hold ``position`` (within half their width, from ``LANE_ENTRY_M`` before
+    their start, where highway-env's junctions leave gaps, to their end), the one nearest
+    in position and heading (``lane.distance_with_heading``; the first in route order on
+    ties) is returned.
     """
-    nodes = list(route)
-    roads = list(dict.fromkeys(itertools.pairwise(nodes)))  # in route order
+    roads = list(itertools.pairwise(route))
     if not roads or (closest[0], closest[1]) in roads:
         return closest
     point = np.asarray(position, dtype=float)
