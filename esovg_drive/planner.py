@@ -21,21 +21,19 @@ import shapely
 from numpy.typing import NDArray
 from shapely.geometry import MultiPolygon, Polygon
 
+from esovg_drive.freespace import FreeSpace, Place
 from esovg_drive.geometry import (
     FloatArray,
     IntArray,
     InvalidInputError,
-    Rings,
     as_obstacles,
     as_point,
     as_region,
-    build_rings,
+    entry_angles,
     equilateral_space,
-    merge_overlapping,
-    polygon_edges,
 )
-from esovg_drive.search import astar_dense, dense_weights
-from esovg_drive.visibility import visible_pairs
+from esovg_drive.graph import VisibilityGraph
+from esovg_drive.visibility import segments_blocked
 
 #: Planner methods: the paper's ESOVG, ESOVG that adds colliding obstacles instead of
 #: widening, and the conventional full visibility graph.
@@ -109,210 +107,6 @@ def _readonly(array: np.ndarray) -> np.ndarray:
     return array
 
 
-@dataclass
-class _Problem:
-    """Everything about the obstacles and the region that does not depend on the query."""
-
-    polygons: list[Polygon | MultiPolygon]
-    """The checked input obstacles."""
-    input_tree: shapely.STRtree | None
-    region: Polygon | MultiPolygon | None
-    """The region as given."""
-    flush_region: Polygon | MultiPolygon | None
-    """The region less the obstacles flush with its edge (``None`` when there are none)."""
-    merged: list[Polygon]
-    """Merged obstacles that lie in the region's interior: ESOVG chooses among these."""
-    source: IntArray
-    """Per input obstacle: its index in ``merged``, ``-1`` when it was merged into the
-    region (it is flush with the region's boundary), ``-2`` when it lies outside the region."""
-    originals: dict[int, tuple[FloatArray, FloatArray]]
-    """Input edges of merged outlines (see ``build_rings``)."""
-    tree: shapely.STRtree | None
-    status_cache: dict[tuple[float, float], str | None] = field(default_factory=dict)
-    _rings: Rings | None = None
-    _usable: NDArray[np.bool_] | None = None
-
-    @property
-    def planning_region(self) -> Polygon | MultiPolygon | None:
-        """The region the rings bound: the given one less the flush obstacles."""
-        return self.flush_region if self.flush_region is not None else self.region
-
-    @property
-    def rings(self) -> Rings:
-        """Oriented rings of the merged obstacles and the region (built on first use)."""
-        if self._rings is None:
-            region = self.planning_region
-            rings = build_rings(self.merged, region, self.originals)
-            usable = np.ones(rings.n_edges, dtype=bool)
-            if region is not None and self.merged:
-                # Obstacle vertices off the region are no graph nodes.
-                obstacle_vertex = np.flatnonzero(rings.owner >= 0)
-                xy = rings.vertex[obstacle_vertex]
-                shapely.prepare(region)
-                inside = shapely.intersects_xy(region, xy[:, 0], xy[:, 1])
-                usable[obstacle_vertex[~inside]] = False
-            self._rings, self._usable = rings, usable
-        return self._rings
-
-    @property
-    def usable(self) -> NDArray[np.bool_]:
-        """Per ring vertex: whether it may be a graph node."""
-        if self._usable is None:
-            _ = self.rings
-        assert self._usable is not None
-        return self._usable
-
-    def blocking(self, path: FloatArray, first_only: bool = False) -> IntArray:
-        """Merged obstacles whose interior the polyline ``path`` enters, and ``-1`` if it
-        leaves the planning region (GEOS predicates; no rings needed).
-
-        Merged obstacles act as their union, so a zero-width gap between touching ones is
-        closed, and the planning region has the flush obstacles cut out. With
-        ``first_only`` the answer stops at the first blocking obstacle found.
-        """
-        line = shapely.LineString(path)
-        region = self.planning_region
-        found: list[int] = []
-        if region is not None and not region.covers(line):
-            found.append(-1)
-            if first_only:
-                return np.asarray(found, dtype=np.intp)
-        if self.merged:
-            assert self.tree is not None
-            hits = self.tree.query(line, predicate="intersects")
-            if len(hits):
-                candidates = np.asarray(self.merged, dtype=object)[hits]
-                inside = shapely.relate_pattern(line, candidates, "T********")
-                found.extend(hits[inside].tolist())
-        return np.asarray(found, dtype=np.intp)
-
-
-def _point_status(point: FloatArray, problem: _Problem) -> str | None:
-    """``"outside"`` the region, ``"inside"`` an obstacle, or ``None`` when free (cached).
-
-    Inside means in the interior of the union of the obstacles, judged on the input
-    polygons themselves (a merged outline has rounded crossing points), or in a zero-width
-    gap between an obstacle and the region's edge.
-    """
-    key = (float(point[0]), float(point[1]))
-    if key in problem.status_cache:
-        return problem.status_cache[key]
-    geom = shapely.Point(point)
-    status: str | None = None
-    tree = problem.input_tree
-    if problem.region is not None and not problem.region.covers(geom):
-        status = "outside"
-    elif tree is not None and len(tree.query(geom, predicate="within")):
-        status = "inside"
-    elif tree is not None and len(touching := tree.query(geom, predicate="intersects")) > 1:
-        # On an edge shared by touching obstacles?
-        union = shapely.union_all([problem.polygons[i] for i in touching])
-        status = "inside" if union.contains(geom) else None
-    flush = problem.flush_region
-    if status is None and flush is not None and not flush.covers(geom):
-        status = "inside"
-    problem.status_cache[key] = status
-    return status
-
-
-def _endpoint_status(start: FloatArray, goal: FloatArray, problem: _Problem) -> PlanStatus | None:
-    """Why the start or the goal is not free, or ``None`` when both are."""
-    checks = (
-        (start, PlanStatus.START_IN_OBSTACLE, PlanStatus.START_OUTSIDE_REGION),
-        (goal, PlanStatus.GOAL_IN_OBSTACLE, PlanStatus.GOAL_OUTSIDE_REGION),
-    )
-    for point, in_obstacle, outside in checks:
-        status = _point_status(point, problem)
-        if status == "outside":
-            return outside
-        if status == "inside":
-            return in_obstacle
-    return None
-
-
-def _prepare(
-    polygons: list[Polygon | MultiPolygon],
-    region: Polygon | MultiPolygon | None,
-) -> _Problem:
-    given_region = region
-    input_tree = shapely.STRtree(polygons) if polygons else None
-    merged, source, tree, made_of = merge_overlapping(polygons, input_tree)
-    originals = {k: polygon_edges([polygons[i] for i in v]) for k, v in made_of.items()}
-    flush_region = None
-    if region is not None and merged:
-        # Obstacles flush with the region's boundary (sharing a piece of it) become part of
-        # its outline, so no zero-width gap between an obstacle and the region's edge is
-        # passable. Obstacles that cross the boundary stay obstacles; those wholly outside
-        # the region cannot matter.
-        array = np.asarray(merged, dtype=object)
-        boundary = region.boundary
-        shapely.prepare(boundary)
-        shapely.prepare(region)
-        on_edge = shapely.intersects(boundary, array)
-        on_edge[on_edge] = shapely.relate_pattern(region, array[on_edge], "****1****")
-        inside = shapely.intersects(region, array) & ~on_edge
-        if on_edge.any():
-            flush_region = region.difference(shapely.union_all(array[on_edge]))
-            flush_members = np.flatnonzero(on_edge).tolist()
-            originals[-1] = polygon_edges(
-                [region]
-                + [polygons[i] for k in flush_members for i in made_of.get(k, [])]
-                + [merged[k] for k in flush_members if k not in made_of]
-            )
-        new_index = np.where(inside, np.cumsum(inside) - 1, np.where(on_edge, -1, -2))
-        source = new_index[source]
-        if not inside.all():
-            originals = {
-                int(new_index[k]): v for k, v in originals.items() if k >= 0 and inside[k]
-            } | ({-1: originals[-1]} if -1 in originals else {})
-            merged = [m for m, keep in zip(merged, inside.tolist(), strict=True) if keep]
-            tree = shapely.STRtree(merged) if merged else None
-    return _Problem(
-        polygons, input_tree, given_region, flush_region, merged, source, originals, tree
-    )
-
-
-@dataclass
-class _Graph:
-    path: FloatArray
-    length: float
-    n_nodes: int
-    n_edges: int
-    graph_s: float
-    search_s: float
-
-
-def _shortest_path(
-    problem: _Problem, start: FloatArray, goal: FloatArray, mask: NDArray[np.bool_]
-) -> _Graph:
-    """Shortest path over the merged obstacles selected by ``mask`` (and the region)."""
-    t0 = time.perf_counter()
-    rings = problem.rings.select(mask)
-    usable = problem.usable[np.append(mask, True)[problem.rings.owner]]
-    vertex = rings.vertex
-    # Nodes: convex corners of the forbidden set, and vertices shared by several rings
-    # (pinch points where obstacles or the region's outline touch), which a path can pass
-    # through at any angle: those keep all free edges, no tangency filter.
-    shared = rings.shared
-    cand = np.flatnonzero(usable & ((rings.turn > 0) | shared))
-    if len(cand):
-        cand = cand[np.unique(rings.location[cand], return_index=True)[1]]
-        at_end = np.all(vertex[cand] == start, axis=1) | np.all(vertex[cand] == goal, axis=1)
-        cand = cand[~at_end]
-    nodes = np.concatenate([start[None], goal[None], vertex[cand]])
-    tangent = np.concatenate([[False, False], ~shared[cand]])
-    prev_pt = np.concatenate([nodes[:2], vertex[rings.prev_index[cand]]])
-    next_pt = np.concatenate([nodes[:2], vertex[rings.next_index[cand]]])
-    i, j = visible_pairs(nodes, tangent, prev_pt, next_pt, rings)
-    weights = dense_weights(len(nodes), i, j, nodes)
-    t1 = time.perf_counter()
-    heuristic = np.hypot(*(nodes - goal).T)
-    order, length = astar_dense(weights, 0, 1, heuristic)
-    t2 = time.perf_counter()
-    path = nodes[order] if order else np.zeros((0, 2))
-    return _Graph(path, length, len(nodes), len(i), t1 - t0, t2 - t1)
-
-
 def _check_args(method: str, rho: float, rho_step: float) -> None:
     if method not in METHODS:
         raise InvalidInputError(f"method: expected one of {', '.join(METHODS)}, got {method!r}")
@@ -374,12 +168,13 @@ def plan(
 
 
 class _Lazy:
-    """The mutable part of :class:`PreparedObstacles`: the problem, built on first need."""
+    """The mutable part of :class:`PreparedObstacles`: what is built on first need."""
 
-    __slots__ = ("array", "problem", "seconds")
+    __slots__ = ("array", "seconds", "space", "tree")
 
     def __init__(self) -> None:
-        self.problem: _Problem | None = None
+        self.space: FreeSpace | None = None
+        self.tree: shapely.STRtree | None = None
         self.array: NDArray[np.object_] | None = None
         self.seconds = 0.0
 
@@ -388,9 +183,9 @@ class _Lazy:
 class PreparedObstacles:
     """Obstacles and a region checked once, for several queries.
 
-    Made by :func:`prepare`; :meth:`plan` answers one query like :func:`plan` does. Merging
-    the obstacles and indexing them waits for the first query whose straight segment is
-    not free (a free one is the shortest path at once).
+    Made by :func:`prepare`; :meth:`plan` answers one query like :func:`plan` does. The
+    rings of the obstacles are built on the first query, the vertices are located and the
+    obstacles indexed on the first query whose straight segment is not free.
     """
 
     polygons: list[Polygon | MultiPolygon] = field(repr=False)
@@ -413,18 +208,28 @@ class PreparedObstacles:
         return lazy.array
 
     @property
-    def problem(self) -> _Problem:
-        """Merged, indexed obstacles and the region's relations to them (built once)."""
+    def space(self) -> FreeSpace:
+        """The obstacles' and the region's rings (built once)."""
         lazy = self._lazy
-        if lazy.problem is None:
+        if lazy.space is None:
             t0 = time.perf_counter()
-            lazy.problem = _prepare(self.polygons, self.region)
-            lazy.seconds = time.perf_counter() - t0
-        return lazy.problem
+            lazy.space = FreeSpace(self.polygons, self.region)
+            lazy.seconds += time.perf_counter() - t0
+        return lazy.space
+
+    @property
+    def tree(self) -> shapely.STRtree | None:
+        """A spatial index over the obstacles, for the equilateral-space queries."""
+        lazy = self._lazy
+        if lazy.tree is None and self.polygons:
+            t0 = time.perf_counter()
+            lazy.tree = shapely.STRtree(self.polygons)
+            lazy.seconds += time.perf_counter() - t0
+        return lazy.tree
 
     @property
     def prepare_s(self) -> float:
-        """Seconds spent preparing so far: the checks, and merging and indexing if done;
+        """Seconds spent preparing so far: the checks, and rings and index once built;
         every result's ``timings.prepare_s`` is this at the time of its query."""
         return self.check_s + self._lazy.seconds
 
@@ -444,16 +249,14 @@ class PreparedObstacles:
             direct = _straight(self, start_xy, goal_xy, method, rho)
             if direct is not None:
                 return direct
-        problem = self.problem
-        return _solve(problem, start_xy, goal_xy, method, rho, rho_step, self.prepare_s)
+        return _solve(self, start_xy, goal_xy, method, rho, rho_step)
 
     def straight(
         self, start: Any, goal: Any, method: str = "esovg", rho: float = 20.0
     ) -> PlanResult | None:
-        """The straight segment from ``start`` to ``goal`` when it touches no obstacle and
-        stays in the region: the shortest path, found without merging or indexing anything.
-        ``None`` otherwise (:meth:`plan` then decides, also on paths that run along an edge
-        or through a point where obstacles touch). ``method`` is only reported.
+        """The straight segment from ``start`` to ``goal`` when it is free (its ends free,
+        no point of it forbidden): the shortest path, found without a graph. ``None``
+        otherwise. ``method`` is only reported.
 
         The obstacles reported as considered are those meeting the equilateral space at
         ``rho`` degrees (and the region), as ESOVG would have chosen them.
@@ -467,29 +270,28 @@ def _straight(
 ) -> PlanResult | None:
     if np.array_equal(start_xy, goal_xy):
         return None
-    t0 = time.perf_counter()
-    segment = np.array([start_xy, goal_xy])
-    line = shapely.linestrings(segment)
-    region = scene.region
-    if region is not None and not region.covers(line):
-        return None
-    array = scene.array
-    if len(array) and shapely.intersects(line, array).any():
-        return None
+    space = scene.space
     t1 = time.perf_counter()
+    ends = np.array([start_xy, goal_xy])
+    if space.place(ends) != [Place.FREE, Place.FREE]:
+        return None
+    if segments_blocked(ends[:1], ends[1:], space.rings)[0]:
+        return None
+    t2 = time.perf_counter()
+    array = scene.array
     considered = np.zeros(0, dtype=np.intp)
     if len(array):
         meets = shapely.intersects(
             shapely.polygons(equilateral_space(start_xy, goal_xy, rho)), array
         )
-        if region is not None:
-            meets &= shapely.intersects(region, array)
+        if scene.region is not None:
+            meets &= shapely.intersects(scene.region, array)
         considered = np.flatnonzero(meets)
-    t2 = time.perf_counter()
-    segment.setflags(write=False)
+    t3 = time.perf_counter()
+    ends.setflags(write=False)
     return PlanResult(
         status=PlanStatus.FOUND,
-        path=segment,
+        path=ends,
         length=math.hypot(*(goal_xy - start_xy).tolist()),
         method=method,
         rho=float(rho),
@@ -499,7 +301,9 @@ def _straight(
         n_nodes=2,
         n_edges=1,
         considered_indices=_readonly(considered),
-        timings=PlanTimings(prepare_s=scene.prepare_s, filter_s=t2 - t1, validate_s=t1 - t0),
+        timings=PlanTimings(
+            prepare_s=scene.prepare_s, filter_s=t3 - t2, validate_s=t2 - t1
+        ),
     )
 
 
@@ -547,132 +351,169 @@ def plan_many(
     return [scene.plan(start_xy, g, method, rho, rho_step) for g in goal_list]
 
 
+class _Widening:
+    """The opening angles ESOVG tries, ``rho + k * rho_step``, and the obstacles each holds.
+
+    Instead of stepping blindly, the next angle is the first of these at or past the angle
+    at which some obstacle not yet considered enters the equilateral space; the entry
+    angles are float estimates, each confirmed with the space itself (a shapely query).
+    """
+
+    def __init__(
+        self, scene: PreparedObstacles, start: FloatArray, goal: FloatArray, rho: float, step: float
+    ) -> None:
+        self.scene, self.start, self.goal = scene, start, goal
+        self.rho0, self.step = rho, step
+        self.k = 0
+        self._entry: FloatArray | None = None
+
+    @property
+    def rho(self) -> float:
+        return self.rho0 + self.k * self.step
+
+    def at(self, k: int) -> NDArray[np.bool_]:
+        """Obstacles meeting the equilateral space at ``rho + k * rho_step``."""
+        n = self.scene.total
+        rho = self.rho0 + k * self.step
+        if rho >= 90.0:
+            return np.ones(n, dtype=bool)
+        mask = np.zeros(n, dtype=bool)
+        tree = self.scene.tree
+        if tree is not None:
+            space = Polygon(equilateral_space(self.start, self.goal, rho))
+            mask[tree.query(space, predicate="intersects")] = True
+        return mask
+
+    def _k_at_or_past(self, angle: float) -> int:
+        return max(self.k + 1, math.ceil((angle - self.rho0) / self.step - 1e-9))
+
+    def widen(self, mask: NDArray[np.bool_]) -> NDArray[np.bool_]:
+        """Move to the first angle past the current one whose obstacles are more than
+        ``mask``; return them (with ``mask``)."""
+        if self._entry is None:
+            rings = self.scene.space.rings
+            own = rings.owner >= 0
+            a = rings.vertex[own]
+            b = rings.vertex[rings.next_index[own]]
+            self._entry = entry_angles(
+                self.start, self.goal, a, b, rings.owner[own], self.scene.total
+            )
+        k_full = max(self.k + 1, math.ceil((90.0 - self.rho0) / self.step))
+        for angle in np.unique(self._entry[~mask]).tolist():
+            k = self._k_at_or_past(angle)
+            if k >= k_full:
+                break
+            for trial in (k - 1, k, k + 1):
+                if trial <= self.k:
+                    continue
+                grown = self.at(trial) | mask
+                if grown.sum() > mask.sum():
+                    self.k = trial
+                    return grown
+            self.k = k + 1
+        self.k = k_full
+        return np.ones(len(mask), dtype=bool)
+
+
+def _result(
+    scene: PreparedObstacles,
+    status: PlanStatus,
+    method: str,
+    rho: float,
+    mask: NDArray[np.bool_],
+    size: tuple[int, int],
+    path: FloatArray,
+    length: float,
+    widenings: int,
+    timings: PlanTimings,
+) -> PlanResult:
+    considered = np.flatnonzero(mask).astype(np.intp)
+    found = status is PlanStatus.FOUND
+    return PlanResult(
+        status=status,
+        path=_readonly(np.array(path if found else np.zeros((0, 2)), dtype=np.float64)),
+        length=length if found else math.inf,
+        method=method,
+        rho=rho,
+        considered=len(considered),
+        total=scene.total,
+        widenings=widenings,
+        n_nodes=size[0],
+        n_edges=size[1],
+        considered_indices=_readonly(considered),
+        timings=timings,
+    )
+
+
+_BAD_ENDS = {
+    (0, Place.OUTSIDE): PlanStatus.START_OUTSIDE_REGION,
+    (0, Place.INSIDE): PlanStatus.START_IN_OBSTACLE,
+    (1, Place.OUTSIDE): PlanStatus.GOAL_OUTSIDE_REGION,
+    (1, Place.INSIDE): PlanStatus.GOAL_IN_OBSTACLE,
+}
+
+
 def _solve(
-    problem: _Problem,
+    scene: PreparedObstacles,
     start_xy: FloatArray,
     goal_xy: FloatArray,
     method: str,
     rho: float,
     rho_step: float,
-    t_prepare: float,
 ) -> PlanResult:
-    """One query on a prepared problem: the ESOVG loop, or the full graph."""
+    """One query: the ESOVG loop, or the full graph."""
     t0 = time.perf_counter()
-    n_total = len(problem.polygons)
-    n_merged = len(problem.merged)
-
-    def result(
-        status: PlanStatus,
-        graph: _Graph | None,
-        rho_final: float,
-        mask: NDArray[np.bool_],
-        widenings: int,
-        timings: PlanTimings,
-    ) -> PlanResult:
-        chosen = np.append(mask, [False, True])[problem.source]  # -1: region, -2: outside
-        considered = np.flatnonzero(chosen) if n_total else np.zeros(0, np.intp)
-        found = status is PlanStatus.FOUND and graph is not None
-        path = graph.path if found and graph is not None else np.zeros((0, 2))
-        return PlanResult(
-            status=status,
-            path=_readonly(np.array(path, dtype=np.float64)),
-            length=graph.length if found and graph is not None else math.inf,
-            method=method,
-            rho=rho_final,
-            considered=len(considered),
-            total=n_total,
-            widenings=widenings,
-            n_nodes=graph.n_nodes if graph is not None else 0,
-            n_edges=graph.n_edges if graph is not None else 0,
-            considered_indices=_readonly(considered.astype(np.intp)),
-            timings=timings,
-        )
-
-    full = np.ones(n_merged, dtype=bool)
-    bad = _endpoint_status(start_xy, goal_xy, problem)
-    if bad is not None:
-        return result(
-            bad,
-            None,
-            rho if method != "vg" else 90.0,
-            np.zeros(n_merged, bool),
-            0,
-            PlanTimings(prepare_s=t_prepare + time.perf_counter() - t0),
-        )
+    space = scene.space
+    n = scene.total
+    rho_out = 90.0 if method == "vg" else float(rho)
+    none = np.zeros(n, dtype=bool)
+    places = space.place(np.array([start_xy, goal_xy]))
+    for k, place in enumerate(places):
+        if place is not Place.FREE:
+            timings = PlanTimings(prepare_s=scene.prepare_s + time.perf_counter() - t0)
+            return _result(scene, _BAD_ENDS[k, place], method, rho_out, none, (0, 0),
+                           np.zeros((0, 2)), math.inf, 0, timings)
     if np.array_equal(start_xy, goal_xy):
-        trivial = _Graph(np.array([start_xy, goal_xy]), 0.0, 2, 1, 0.0, 0.0)
-        return result(
-            PlanStatus.FOUND,
-            trivial,
-            rho if method != "vg" else 90.0,
-            np.zeros(n_merged, bool),
-            0,
-            PlanTimings(prepare_s=t_prepare),
-        )
-
-    if method == "vg":
-        graph = _shortest_path(problem, start_xy, goal_xy, full)
-        status = PlanStatus.FOUND if graph.path.size else PlanStatus.NO_PATH
-        timings = PlanTimings(prepare_s=t_prepare, graph_s=graph.graph_s, search_s=graph.search_s)
-        return result(status, graph, 90.0, full, 0, timings)
-
-    filter_s = graph_s = search_s = validate_s = 0.0
-    # A free straight segment is the shortest path, and ESOVG validates against every
-    # obstacle anyway: check it first (its equilateral space would plan it at any rho).
-    t = time.perf_counter()
-    direct = len(problem.blocking(np.array([start_xy, goal_xy]), first_only=True)) == 0
-    validate_s += time.perf_counter() - t
-    if direct:
-        t = time.perf_counter()
-        mask = np.zeros(n_merged, dtype=bool)
-        if problem.tree is not None:
-            space = Polygon(equilateral_space(start_xy, goal_xy, float(rho)))
-            mask[problem.tree.query(space, predicate="intersects")] = True
-        filter_s += time.perf_counter() - t
-        length = float(np.hypot(*(goal_xy - start_xy)))
-        straight = _Graph(np.array([start_xy, goal_xy]), length, 2, 1, 0.0, 0.0)
-        timings = PlanTimings(t_prepare, filter_s, 0.0, 0.0, validate_s)
-        return result(PlanStatus.FOUND, straight, float(rho), mask, 0, timings)
-    rho_now = float(rho)
+        return _result(scene, PlanStatus.FOUND, method, rho_out, none, (2, 1),
+                       np.array([start_xy, goal_xy]), 0.0, 0, PlanTimings(scene.prepare_s))
+    validate_s = time.perf_counter() - t0
+    graph = VisibilityGraph(space, start_xy, goal_xy)
+    filter_s = 0.0
     widenings = 0
-    added = np.zeros(n_merged, dtype=bool)
-    tried: NDArray[np.bool_] | None = None
-    while True:
+    if method == "vg":
+        mask = np.ones(n, dtype=bool)
+        widening = None
+    else:
         t = time.perf_counter()
-        if rho_now >= 90.0 or problem.tree is None:
-            mask = full.copy()
-        else:
-            space = Polygon(equilateral_space(start_xy, goal_xy, rho_now))
-            mask = np.zeros(n_merged, dtype=bool)
-            mask[problem.tree.query(space, predicate="intersects")] = True
-            mask |= added
+        widening = _Widening(scene, start_xy, goal_xy, float(rho), float(rho_step))
+        mask = widening.at(0)
         filter_s += time.perf_counter() - t
-        if tried is not None and np.array_equal(mask, tried):
-            # Same obstacles as the last, invalid, plan: widen until the set grows.
-            rho_now += rho_step
-            widenings += 1
-            continue
-        tried = mask
-        graph = _shortest_path(problem, start_xy, goal_xy, mask)
-        graph_s += graph.graph_s
-        search_s += graph.search_s
-        if not graph.path.size:
-            # No path among a subset of the obstacles: none among all of them either.
-            status = PlanStatus.NO_PATH
+    while True:
+        graph.grow(mask)
+        path, length = graph.shortest_path()
+        if not len(path):
+            status = PlanStatus.NO_PATH  # none among a subset: none among all either
             break
-        if mask.all():
+        if mask.all() or widening is None:
             status = PlanStatus.FOUND
             break
         t = time.perf_counter()
-        owners = problem.blocking(graph.path, first_only=method != "esovg-add")
+        blockers = space.path_blockers(path, mask, first_only=method != "esovg-add")
         validate_s += time.perf_counter() - t
-        if len(owners) == 0:
+        if len(blockers) == 0:
             status = PlanStatus.FOUND
             break
         widenings += 1
+        t = time.perf_counter()
         if method == "esovg-add":
-            added[owners[owners >= 0]] = True
+            grown = mask.copy()
+            grown[blockers] = True
         else:
-            rho_now += rho_step
-    timings = PlanTimings(t_prepare, filter_s, graph_s, search_s, validate_s)
-    return result(status, graph, min(rho_now, 90.0), mask, widenings, timings)
+            grown = widening.widen(mask)
+        filter_s += time.perf_counter() - t
+        mask = grown
+    if widening is not None:
+        rho_out = min(widening.rho, 90.0)
+    timings = PlanTimings(scene.prepare_s, filter_s, graph.graph_s, graph.search_s, validate_s)
+    size = (graph.n_nodes, graph.n_edges)
+    return _result(scene, status, method, rho_out, mask, size, path, length, widenings, timings)

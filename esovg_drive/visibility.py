@@ -1,88 +1,169 @@
-"""Exact segment visibility against oriented rings, vectorised with numpy.
+"""Exact segment and point tests against the forbidden set, vectorised with numpy.
 
-A segment ``p q`` is *free* when no point of it lies in the forbidden set (the interior
-of an obstacle, or outside the region). It may touch vertices and run along edges. The
-test, for segments whose endpoints are not themselves forbidden, is exact up to the
-sign of double-precision orientation determinants:
+The forbidden set is the interior of the union of the closed obstacles and of the closed
+complement of the region. A segment ``p q`` whose endpoints are not forbidden is
+*blocked* when some point of it is forbidden. Every decision is the exact sign of a
+predicate of :mod:`esovg_drive.predicates` on input coordinates, so the answer is the one
+exact arithmetic gives. Each polygon is judged on its own rings:
 
-* the segment is blocked if it properly crosses an edge;
-* otherwise it can only enter the forbidden set where it touches the boundary at a
-  vertex, or at an endpoint lying inside an edge: there the direction of the segment
-  is tested against the forbidden wedge (or half-plane) of that vertex.
+* the segment properly crosses one of its edges;
+* it meets one of its vertices (or leaves an endpoint lying inside one of its edges) in
+  a direction that points into the polygon's interior there;
 
-Between such contacts the open segment never meets the boundary, so it is either all
-free or all forbidden there, and the contact tests decide which.
+and the union adds one case: the segment runs along edges that cover both of its sides
+(two obstacles sharing an edge, an obstacle flush with the region's edge). Between such
+contacts the open segment meets no boundary, so these tests decide it.
 """
 
 from __future__ import annotations
 
+import functools
+from dataclasses import dataclass
+
 import numpy as np
 from numpy.typing import NDArray
 
-from esovg_drive.geometry import FloatArray, IntArray, Rings
+from esovg_drive.geometry import FloatArray, IntArray
+from esovg_drive.predicates import (
+    ERROR_BOUND,
+    cross_sign,
+    cross_sign_scalar,
+    dot_sign,
+    dot_sign_scalar,
+    orient,
+)
+from esovg_drive.rings import Rings
 
 #: Candidate (segment, edge) pairs evaluated per numpy batch; bounds peak memory.
 BATCH_PAIRS = 1 << 18
 #: Up to this many (segment, edge) pairs, all are tested without the bounding-box filter.
-SMALL_PAIRS = 1 << 13
+SMALL_PAIRS = 1 << 12
+
+Point = tuple[float, float]
 
 
-def _cross(ax: FloatArray, ay: FloatArray, bx: FloatArray, by: FloatArray) -> FloatArray:
-    return ax * by - ay * bx
+def _pt(xy: FloatArray) -> Point:
+    return (float(xy[0]), float(xy[1]))
 
 
-def _opposite(a: FloatArray, b: FloatArray) -> NDArray[np.bool_]:
-    return ((a > 0) & (b < 0)) | ((a < 0) & (b > 0))
+# ---------------------------------------------------------------------------------------
+# Local cones at a point. A direction is a pair (frm, to) of input points: to - frm.
+# ---------------------------------------------------------------------------------------
+
+Direction = tuple[Point, Point]
 
 
-def _in_pinch(rings: Rings, e: int, ux: float, uy: float) -> bool:
-    """Whether direction ``u`` from a point shared by several ring vertices is forbidden.
+def _cross(d1: Direction, d2: Direction) -> int:
+    return cross_sign_scalar(d1[0], d1[1], d2[0], d2[1])
 
-    Each polygon (a merged obstacle, or the region with all its parts) is judged on its own
-    rings at the point, and the direction is forbidden when any of them forbids it. Within
-    one polygon the edges at the point cut its neighbourhood into sectors: outgoing edges
-    have the forbidden side counter-clockwise of them, incoming edges (reversed) clockwise,
-    so the first edge met turning clockwise from ``u`` decides.
+
+def _half(ref: Direction, d: Direction) -> int:
+    """0 when ``d`` lies at an angle in [0, pi) counter-clockwise from ``ref``, else 1."""
+    c = _cross(ref, d)
+    if c:
+        return 0 if c > 0 else 1
+    return 0 if dot_sign_scalar(ref[0], ref[1], d[0], d[1]) > 0 else 1
+
+
+def _compare(ref: Direction, d1: Direction, d2: Direction) -> int:
+    """Sign of (angle of ``d1``) - (angle of ``d2``), counter-clockwise from ``ref``."""
+    h1, h2 = _half(ref, d1), _half(ref, d2)
+    if h1 != h2:
+        return h1 - h2
+    return -_cross(d1, d2)
+
+
+Cone = tuple[Direction, Direction]
+
+
+def forbids(u: Direction, cones: list[Cone]) -> bool:
+    """Whether ``u`` points into the interior of the polygon whose boundary features at a
+    point are ``cones`` (each ``(out, back)``: the interior lies counter-clockwise from
+    ``out`` to ``back``).
+
+    The features' sides cut the directions round the point into sectors that are in and
+    out of the polygon by turns; the first side met turning clockwise from ``u`` decides
+    (entering at an ``out``, leaving at a ``back``). This holds for one polygon whatever
+    touches at the point: a corner, a hole or another part touching it, or the region's
+    outline (whose interior is the outside). Along a side is on the boundary: not inside.
     """
-    occurrences = np.flatnonzero(rings.location == rings.location[e])
-    x = rings.vertex[e]
-    for owner in np.unique(rings.owner[occurrences]).tolist():
-        own = occurrences[rings.owner[occurrences] == owner]
-        out = rings.vertex[rings.next_index[own]] - x
-        back = rings.vertex[rings.prev_index[own]] - x
-        dirs = np.concatenate([out, back])
-        cross = dirs[:, 0] * uy - dirs[:, 1] * ux  # > 0: u counter-clockwise of the edge
-        dot = dirs[:, 0] * ux + dirs[:, 1] * uy
-        if np.any((cross == 0) & (dot > 0)):
-            continue  # along an edge of this polygon: on its boundary
-        ccw_angle = np.mod(np.arctan2(cross, dot), 2 * np.pi)  # from the edge to u
-        if int(np.argmin(ccw_angle)) < len(out):
-            return True
-    return False
+    sides = [(d, True) for d, _ in cones] + [(d, False) for _, d in cones]
+    best: tuple[Direction, bool] | None = None
+    for d, is_out in sides:
+        if _compare(u, d, u) == 0:
+            return False  # along a side
+        if best is None or _compare(u, d, best[0]) > 0:
+            best = (d, is_out)
+    return best is not None and best[1]
 
 
-def _in_wedge(rings: Rings, e: IntArray, ux: FloatArray, uy: FloatArray) -> NDArray[np.bool_]:
-    """Whether direction ``u`` from vertex ``e`` points strictly into the forbidden side."""
-    inside = _in_single_wedge(rings, e, ux, uy)
-    for k in np.flatnonzero(rings.shared[e]).tolist():
-        inside[k] = _in_pinch(rings, int(e[k]), float(ux[k]), float(uy[k]))
-    return inside
+def covers_neighbourhood(cones: list[tuple[int, Cone]]) -> bool:
+    """Whether the polygons with features ``(owner, cone)`` at one point cover a whole
+    neighbourhood of it (the point is then inside their union).
+
+    The sides of all features cut the directions into open sectors; a sector is covered
+    when, for some owner, the last of its sides at or before the sector's start (counter-
+    clockwise) is an ``out`` side (see :func:`forbids`).
+    """
+    if not cones:
+        return False
+    sides = [(k, d, True) for k, (d, _) in cones] + [(k, d, False) for k, (_, d) in cones]
+    ref = sides[0][1]
+    key = functools.cmp_to_key(lambda a, b: _compare(ref, a, b))
+    rays: list[Direction] = []
+    for d in sorted((d for _, d, _ in sides), key=key):
+        if not rays or _compare(ref, rays[-1], d) != 0:
+            rays.append(d)
+
+    def rank(d: Direction) -> int:
+        return next(i for i, r in enumerate(rays) if _compare(ref, r, d) == 0)
+
+    n = len(rays)
+    covered = np.zeros(n, dtype=bool)
+    for owner in {k for k, _ in cones}:
+        mine = sorted((rank(d), is_out) for k, d, is_out in sides if k == owner)
+        ranks = np.array([r for r, _ in mine])
+        kinds = np.array([o for _, o in mine])
+        for i in range(n):
+            at_or_before = np.flatnonzero(ranks <= i)
+            last = at_or_before[-1] if len(at_or_before) else len(ranks) - 1
+            covered[i] |= bool(kinds[last])
+    return bool(covered.all())
 
 
-def _in_single_wedge(
-    rings: Rings, e: IntArray, ux: FloatArray, uy: FloatArray
-) -> NDArray[np.bool_]:
-    v = rings.vertex[e]
-    out = rings.vertex[rings.next_index[e]] - v
-    back = rings.vertex[rings.prev_index[e]] - v
-    c_out = _cross(out[:, 0], out[:, 1], ux, uy)  # > 0: u left of the outgoing edge
-    c_back = _cross(ux, uy, back[:, 0], back[:, 1])  # > 0: u right of the reversed incoming edge
-    convex = rings.turn[e] > 0
-    return np.where(convex, (c_out > 0) & (c_back > 0), (c_out > 0) | (c_back > 0))
+def local_cones(x: Point, rings: Rings, owner: int) -> list[Cone]:
+    """The cones into the polygons whose boundary passes through ``x``.
+
+    One per ring vertex at ``x`` (its ring neighbours) and per edge with ``x`` inside it
+    (its ends); the polygon's interior lies counter-clockwise from ``out`` to ``back``.
+    Only polygon ``owner``'s.
+    """
+    vx = rings.vertex
+    sel = np.flatnonzero(rings.owner == owner)
+    a, b = vx[sel], vx[rings.next_index[sel]]
+    at = np.all(a == x, axis=1)
+    cones = [
+        ((x, _pt(vx[rings.next_index[e]])), (x, _pt(vx[rings.prev_index[e]])))
+        for e in sel[at].tolist()
+    ]
+    lo, hi = np.minimum(a, b), np.maximum(a, b)
+    k = np.flatnonzero(np.all((lo <= x) & (hi >= x), axis=1) & ~at & ~np.all(b == x, axis=1))
+    if len(k):
+        xs, ys = np.full(len(k), x[0]), np.full(len(k), x[1])
+        on = orient(a[k, 0], a[k, 1], b[k, 0], b[k, 1], xs, ys) == 0
+        for e in sel[k[on]].tolist():
+            cones.append(((x, _pt(vx[rings.next_index[e]])), (x, _pt(vx[e]))))
+    return cones
+
+
+# ---------------------------------------------------------------------------------------
+# Segments
+# ---------------------------------------------------------------------------------------
 
 
 def _candidate_pairs(p: FloatArray, q: FloatArray, rings: Rings) -> tuple[IntArray, IntArray]:
-    """(segment, group) pairs whose bounding boxes meet and whose group box the line touches."""
+    """(segment, group) pairs whose boxes meet, less those whose group box lies certainly
+    on one side of the segment's line."""
     n_groups = len(rings.group_box)
     if n_groups == 0 or len(p) == 0:
         return np.zeros(0, np.intp), np.zeros(0, np.intp)
@@ -102,14 +183,17 @@ def _candidate_pairs(p: FloatArray, q: FloatArray, rings: Rings) -> tuple[IntArr
         )
         m, g = np.nonzero(overlap)
         m = m + s
-        # Drop pairs whose box lies strictly on one side of the segment's line.
         d = q[m] - p[m]
         all_pos = np.ones(len(m), dtype=bool)
         all_neg = np.ones(len(m), dtype=bool)
-        for cx, cy in ((0, 1), (2, 1), (2, 3), (0, 3)):
-            o = _cross(d[:, 0], d[:, 1], box[g, cx] - p[m, 0], box[g, cy] - p[m, 1])
-            all_pos &= o > 0
-            all_neg &= o < 0
+        with np.errstate(all="ignore"):
+            for cx, cy in ((0, 1), (2, 1), (2, 3), (0, 3)):
+                left = d[:, 0] * (box[g, cy] - p[m, 1])
+                right = d[:, 1] * (box[g, cx] - p[m, 0])
+                o = left - right
+                bound = ERROR_BOUND * (np.abs(left) + np.abs(right))
+                all_pos &= o > bound
+                all_neg &= o < -bound
         touch = ~(all_pos | all_neg)
         seg_parts.append(m[touch])
         grp_parts.append(g[touch])
@@ -124,118 +208,285 @@ def _expand_groups(seg: IntArray, grp: IntArray, rings: Rings) -> tuple[IntArray
     return np.repeat(seg, sizes), np.repeat(rings.group_start[grp], sizes) + offsets
 
 
+def _enters(rings: Rings, e: IntArray, frm: FloatArray, to: FloatArray) -> NDArray[np.bool_]:
+    """Whether direction ``to - frm`` from vertex ``e`` points into its polygon's interior."""
+    v = rings.vertex[e]
+    n = rings.vertex[rings.next_index[e]]
+    r = rings.vertex[rings.prev_index[e]]
+    fx, fy, tx, ty = frm[:, 0], frm[:, 1], to[:, 0], to[:, 1]
+    c_out = cross_sign(v[:, 0], v[:, 1], n[:, 0], n[:, 1], fx, fy, tx, ty)  # > 0: ccw of out
+    c_back = cross_sign(v[:, 0], v[:, 1], r[:, 0], r[:, 1], fx, fy, tx, ty)  # < 0: cw of back
+    convex = rings.turn[e] > 0
+    inside = np.where(convex, (c_out > 0) & (c_back < 0), (c_out > 0) | (c_back < 0))
+    for k in np.flatnonzero(rings.pinch[e]).tolist():
+        x = _pt(v[k])
+        cones = local_cones(x, rings, owner=int(rings.owner[e[k]]))
+        inside[k] = forbids((_pt(frm[k]), _pt(to[k])), cones)
+    return inside
+
+
+def _pinch_at(rings: Rings, e: int, x: Point) -> bool:
+    """Whether a vertex of edge ``e``'s own polygon sits at ``x`` (``x`` inside the edge)."""
+    own = np.flatnonzero(rings.owner == rings.owner[e])
+    return bool(np.any(np.all(rings.vertex[own] == x, axis=1)))
+
+
+def _union_along(
+    p: FloatArray, q: FloatArray, m: IntArray, e: IntArray, rings: Rings
+) -> tuple[IntArray, IntArray]:
+    """Pairs of edges along segment ``m`` that cover both of its sides at one point.
+
+    ``(m, e)`` are (segment, edge) pairs with the edge on the segment's line. Positions on
+    that line are compared on the coordinate along which the segment moves (exact: the
+    points are exactly collinear).
+    """
+    a, b = rings.vertex[e], rings.vertex[rings.next_index[e]]
+    axis = np.where(p[m, 0] != q[m, 0], 0, 1)
+    rows = np.arange(len(m))
+    s_lo = np.minimum(p[m, axis], q[m, axis])
+    s_hi = np.maximum(p[m, axis], q[m, axis])
+    lo = np.maximum(s_lo, np.minimum(a[rows, axis], b[rows, axis]))
+    hi = np.minimum(s_hi, np.maximum(a[rows, axis], b[rows, axis]))
+    overlap = lo < hi
+    m, e, lo, hi = m[overlap], e[overlap], lo[overlap], hi[overlap]
+    if len(m) < 2:
+        return np.zeros(0, np.intp), np.zeros(0, np.intp)
+    a, b = rings.vertex[e], rings.vertex[rings.next_index[e]]
+    left = dot_sign(a[:, 0], a[:, 1], b[:, 0], b[:, 1], p[m, 0], p[m, 1], q[m, 0], q[m, 1]) > 0
+    out_m: list[int] = []
+    out_e: list[int] = []
+    for seg in np.unique(m[left]).tolist():
+        mine = m == seg
+        ls, rs = np.flatnonzero(mine & left), np.flatnonzero(mine & ~left)
+        if not len(rs):
+            continue
+        both = (np.maximum(lo[ls, None], lo[None, rs]) < np.minimum(hi[ls, None], hi[None, rs]))
+        i, j = np.nonzero(both)
+        if len(i):
+            out_m += [seg, seg]
+            out_e += [int(e[ls[i[0]]]), int(e[rs[j[0]]])]
+    return np.asarray(out_m, dtype=np.intp), np.asarray(out_e, dtype=np.intp)
+
+
 def _blocking(
     p: FloatArray, q: FloatArray, m: IntArray, e: IntArray, rings: Rings
-) -> NDArray[np.bool_]:
-    """For each (segment m, edge e) pair: does edge e or its start vertex block segment m?"""
-    px, py = p[m, 0], p[m, 1]
-    dx, dy = q[m, 0] - px, q[m, 1] - py
+) -> tuple[NDArray[np.bool_], NDArray[np.bool_]]:
+    """Per (segment m, edge e) pair: does edge e or its start vertex block segment m on its
+    own, and does the edge lie along the segment (for the union test)?"""
+    px, py, qx, qy = p[m, 0], p[m, 1], q[m, 0], q[m, 1]
     a = rings.vertex[e]
     b = rings.vertex[rings.next_index[e]]
     ax, ay, bx, by = a[:, 0], a[:, 1], b[:, 0], b[:, 1]
-    o_a = _cross(dx, dy, ax - px, ay - py)
-    o_b = _cross(dx, dy, bx - px, by - py)
-    # Which side of the edge the segment's endpoints lie on, against the input edge's line.
-    la = rings.line_start[e]
-    ld = rings.line_end[e] - la
-    o_p = _cross(ld[:, 0], ld[:, 1], px - la[:, 0], py - la[:, 1])
-    o_q = _cross(ld[:, 0], ld[:, 1], q[m, 0] - la[:, 0], q[m, 1] - la[:, 1])
-    blocked = _opposite(o_a, o_b) & _opposite(o_p, o_q)
+    o_a = orient(px, py, qx, qy, ax, ay)
+    o_b = orient(px, py, qx, qy, bx, by)
+    o_p = orient(ax, ay, bx, by, px, py)
+    o_q = orient(ax, ay, bx, by, qx, qy)
+    blocked = (o_a * o_b < 0) & (o_p * o_q < 0)
+    # A crossing exactly where the edge's own polygon touches itself is judged there.
+    for k in np.flatnonzero(blocked & rings.edge_pinch[e]).tolist():
+        own = np.flatnonzero(rings.owner == rings.owner[e[k]])
+        v = rings.vertex[own]
+        inner = ~np.all(v == a[k], axis=1) & ~np.all(v == b[k], axis=1)
+        v = v[inner]
+        n = len(v)
+        on_edge = orient(np.full(n, ax[k]), np.full(n, ay[k]), np.full(n, bx[k]),
+                         np.full(n, by[k]), v[:, 0], v[:, 1]) == 0
+        on_seg = orient(np.full(n, px[k]), np.full(n, py[k]), np.full(n, qx[k]),
+                        np.full(n, qy[k]), v[:, 0], v[:, 1]) == 0
+        if np.any(on_edge & on_seg):
+            blocked[k] = False
 
-    # Vertex a on the closed segment: test the segment's direction at that contact.
-    along = (ax - px) * dx + (ay - py) * dy
-    length2 = dx * dx + dy * dy
-    on_seg = (o_a == 0) & (along >= 0) & (along <= length2)
-    k = np.flatnonzero(on_seg & ~blocked)
-    if len(k):
-        at_p = (ax[k] == px[k]) & (ay[k] == py[k])
-        at_q = (ax[k] == q[m[k], 0]) & (ay[k] == q[m[k], 1])
-        fwd = _in_wedge(rings, e[k], dx[k], dy[k])
-        bwd = _in_wedge(rings, e[k], -dx[k], -dy[k])
-        blocked[k] = np.where(at_p, fwd, np.where(at_q, bwd, fwd | bwd))
+    # Vertex a on the closed segment: the segment's direction there decides.
+    cand = np.flatnonzero((o_a == 0) & ~blocked)
+    if len(cand):
+        c = cand
+        after_p = dot_sign(px[c], py[c], ax[c], ay[c], px[c], py[c], qx[c], qy[c]) >= 0
+        before_q = dot_sign(qx[c], qy[c], ax[c], ay[c], qx[c], qy[c], px[c], py[c]) >= 0
+        k = c[after_p & before_q]
+        if len(k):
+            pk, qk = p[m[k]], q[m[k]]
+            at_p = np.all(a[k] == pk, axis=1)
+            at_q = np.all(a[k] == qk, axis=1)
+            fwd = _enters(rings, e[k], pk, qk)
+            bwd = _enters(rings, e[k], qk, pk)
+            blocked[k] = np.where(at_p, fwd, np.where(at_q, bwd, fwd | bwd))
 
     # An endpoint strictly inside edge a-b: the forbidden side is the half-plane left of it.
-    ex, ey = bx - ax, by - ay
-    elen2 = ex * ex + ey * ey
-    s_p = (px - ax) * ex + (py - ay) * ey
-    s_q = (q[m, 0] - ax) * ex + (q[m, 1] - ay) * ey
-    c = _cross(ld[:, 0], ld[:, 1], dx, dy)
-    blocked |= (o_p == 0) & (s_p > 0) & (s_p < elen2) & (c > 0)
-    blocked |= (o_q == 0) & (s_q > 0) & (s_q < elen2) & (c < 0)
-    return blocked
+    for o_end, end, sign in ((o_p, p, 1), (o_q, q, -1)):
+        c = np.flatnonzero((o_end == 0) & ~blocked)
+        if not len(c):
+            continue
+        ex, ey = end[m[c], 0], end[m[c], 1]
+        inner = (dot_sign(ax[c], ay[c], ex, ey, ax[c], ay[c], bx[c], by[c]) > 0) & (
+            dot_sign(bx[c], by[c], ex, ey, bx[c], by[c], ax[c], ay[c]) > 0
+        )
+        c = c[inner]
+        if not len(c):
+            continue
+        turn = cross_sign(ax[c], ay[c], bx[c], by[c], px[c], py[c], qx[c], qy[c]) * sign
+        hit = c[turn > 0]
+        for k in np.flatnonzero(rings.edge_pinch[e[hit]]).tolist():
+            if _pinch_at(rings, int(e[hit[k]]), _pt(end[m[hit[k]]])):
+                hit[k] = -1  # judged at the polygon's own vertex there
+        blocked[hit[hit >= 0]] = True
+    return blocked, (o_a == 0) & (o_b == 0)
 
 
-def blocking_pairs(p: FloatArray, q: FloatArray, rings: Rings) -> tuple[IntArray, IntArray]:
-    """All (segment, edge) pairs where edge or vertex ``e`` blocks segment ``p[m] q[m]``.
+def blocking_pairs(
+    p: FloatArray, q: FloatArray, rings: Rings
+) -> tuple[IntArray, IntArray, NDArray[np.bool_]]:
+    """All (segment, edge) pairs where edge ``e`` (or its vertex) blocks ``p[m] q[m]``.
 
-    ``p`` and ``q`` are ``(M, 2)`` arrays of segment endpoints, none of them inside the
-    forbidden set, with ``p[m] != q[m]``.
+    ``p`` and ``q`` are ``(M, 2)`` segment ends, none of them forbidden, ``p[m] != q[m]``.
+    Also returns an ``(M,)`` mask of the segments that run along some edge of ``rings``
+    (where a union with other rings could block them).
     """
+    along = np.zeros(len(p), dtype=bool)
     if len(p) * rings.n_edges <= SMALL_PAIRS:
-        # Small problems: every pair at once is cheaper than the bounding-box filter.
-        m = np.repeat(np.arange(len(p)), rings.n_edges)
-        e = np.tile(np.arange(rings.n_edges), len(p))
-        hit = _blocking(p, q, m, e, rings)
-        return m[hit], e[hit]
-    seg, grp = _candidate_pairs(p, q, rings)
+        batches = [
+            (np.repeat(np.arange(len(p)), rings.n_edges), np.tile(np.arange(rings.n_edges), len(p)))
+        ]
+    else:
+        seg, grp = _candidate_pairs(p, q, rings)
+        if len(seg) == 0:
+            return np.zeros(0, np.intp), np.zeros(0, np.intp), along
+        sizes = rings.group_stop[grp] - rings.group_start[grp]
+        bounds = np.searchsorted(
+            np.cumsum(sizes), np.arange(BATCH_PAIRS, int(sizes.sum()), BATCH_PAIRS)
+        )
+        batches = [
+            _expand_groups(sg, gg, rings)
+            for sg, gg in zip(np.split(seg, bounds), np.split(grp, bounds), strict=True)
+        ]
     seg_out: list[IntArray] = []
     edge_out: list[IntArray] = []
-    if len(seg) == 0:
-        return np.zeros(0, np.intp), np.zeros(0, np.intp)
-    sizes = rings.group_stop[grp] - rings.group_start[grp]
-    bounds = np.searchsorted(
-        np.cumsum(sizes), np.arange(BATCH_PAIRS, int(sizes.sum()), BATCH_PAIRS)
-    )
-    for sg, gg in zip(np.split(seg, bounds), np.split(grp, bounds), strict=True):
-        m, e = _expand_groups(sg, gg, rings)
-        hit = _blocking(p, q, m, e, rings)
+    col_m: list[IntArray] = []
+    col_e: list[IntArray] = []
+    for m, e in batches:
+        hit, collinear = _blocking(p, q, m, e, rings)
         seg_out.append(m[hit])
         edge_out.append(e[hit])
-    return np.concatenate(seg_out), np.concatenate(edge_out)
+        col_m.append(m[collinear])
+        col_e.append(e[collinear])
+    cm, ce = np.concatenate(col_m), np.concatenate(col_e)
+    along[cm] = True
+    um, ue = _union_along(p, q, cm, ce, rings)
+    return np.concatenate([*seg_out, um]), np.concatenate([*edge_out, ue]), along
 
 
 def segments_blocked(p: FloatArray, q: FloatArray, rings: Rings) -> NDArray[np.bool_]:
     """``(M,)`` mask of the segments ``p[m] q[m]`` that enter the forbidden set."""
-    seg, _ = blocking_pairs(p, q, rings)
+    seg, _, _ = blocking_pairs(p, q, rings)
     blocked = np.zeros(len(p), dtype=bool)
     blocked[seg] = True
     return blocked
 
 
 def tangent_at(
-    x: FloatArray, prev_pt: FloatArray, next_pt: FloatArray, ux: FloatArray, uy: FloatArray
+    x: FloatArray, prev_pt: FloatArray, next_pt: FloatArray, frm: FloatArray, to: FloatArray
 ) -> NDArray[np.bool_]:
-    """Whether the line through vertex ``x`` along ``u`` has both ring neighbours on one side.
+    """Whether the line through vertex ``x`` along ``to - frm`` has both ring neighbours on
+    one side (or on the line).
 
     A shortest path that bends at a vertex runs along such supporting lines on both sides
     of it, so segments that are not tangent at an intermediate path vertex can be dropped.
     """
-    s_prev = _cross(ux, uy, prev_pt[:, 0] - x[:, 0], prev_pt[:, 1] - x[:, 1])
-    s_next = _cross(ux, uy, next_pt[:, 0] - x[:, 0], next_pt[:, 1] - x[:, 1])
-    return ~_opposite(s_prev, s_next)
+    fx, fy, tx, ty = frm[:, 0], frm[:, 1], to[:, 0], to[:, 1]
+    s_prev = cross_sign(fx, fy, tx, ty, x[:, 0], x[:, 1], prev_pt[:, 0], prev_pt[:, 1])
+    s_next = cross_sign(fx, fy, tx, ty, x[:, 0], x[:, 1], next_pt[:, 0], next_pt[:, 1])
+    return s_prev * s_next >= 0
 
 
-def visible_pairs(
-    nodes: FloatArray,
-    tangent: NDArray[np.bool_],
-    prev_pt: FloatArray,
-    next_pt: FloatArray,
-    rings: Rings,
-) -> tuple[IntArray, IntArray]:
-    """Edges ``(i, j)``, ``i < j``, of the reduced visibility graph over ``nodes``.
+# ---------------------------------------------------------------------------------------
+# Points
+# ---------------------------------------------------------------------------------------
 
-    Node ``k`` with ``tangent[k]`` true is a convex obstacle vertex with ring neighbours
-    ``prev_pt[k]`` and ``next_pt[k]``; its edges must be tangent there. The other nodes
-    (start, goal, vertices shared by several rings) keep every free edge.
+
+@dataclass(frozen=True)
+class PointLocation:
+    """Where points lie against the rings: exact, from a crossing count per polygon.
+
+    ``inside_point, inside_owner``: pairs (point, obstacle) with the point in the
+    obstacle's interior. ``outside_region``: per point, strictly outside the region (all
+    false without one). ``contact_point, contact_edge, contact_vertex``: each place where a
+    point lies on a boundary, a ring vertex (``contact_vertex`` true, the point is vertex
+    ``contact_edge``) or the inside of edge ``contact_edge``.
     """
-    n = len(nodes)
-    i, j = np.triu_indices(n, 1)
-    d = nodes[j] - nodes[i]
-    keep = np.ones(len(i), dtype=bool)
-    ti = tangent[i]
-    keep[ti] &= tangent_at(nodes[i[ti]], prev_pt[i[ti]], next_pt[i[ti]], d[ti, 0], d[ti, 1])
-    tj = tangent[j]
-    keep[tj] &= tangent_at(nodes[j[tj]], prev_pt[j[tj]], next_pt[j[tj]], d[tj, 0], d[tj, 1])
-    i, j = i[keep], j[keep]
-    blocked = segments_blocked(nodes[i], nodes[j], rings)
-    return i[~blocked], j[~blocked]
+
+    inside_point: IntArray
+    inside_owner: IntArray
+    outside_region: NDArray[np.bool_]
+    contact_point: IntArray
+    contact_edge: IntArray
+    contact_vertex: NDArray[np.bool_]
+
+    def n_contacts(self, n_points: int) -> IntArray:
+        return np.bincount(self.contact_point, minlength=n_points)
+
+
+def locate_points(xy: FloatArray, rings: Rings, has_region: bool) -> PointLocation:
+    """Locate every point of ``xy`` against every ring (see :class:`PointLocation`).
+
+    A horizontal ray to the right of the point counts its crossings with each polygon's
+    edges (half-open in y), and on-boundary contacts are found among the same edges.
+    """
+    n = len(xy)
+    box = rings.group_box
+    seg_parts, grp_parts = [], []
+    step = max(1, BATCH_PAIRS // max(1, len(box)))
+    for s in range(0, n, step):
+        pts = xy[s : s + step]
+        ray = (
+            (box[None, :, 1] <= pts[:, 1, None])
+            & (box[None, :, 3] >= pts[:, 1, None])
+            & (box[None, :, 2] >= pts[:, 0, None])
+        )
+        i, g = np.nonzero(ray)
+        seg_parts.append(i + s)
+        grp_parts.append(g)
+    i, e = _expand_groups(
+        np.concatenate(seg_parts) if seg_parts else np.zeros(0, np.intp),
+        np.concatenate(grp_parts) if grp_parts else np.zeros(0, np.intp),
+        rings,
+    )
+    x, y = xy[i, 0], xy[i, 1]
+    a, b = rings.vertex[e], rings.vertex[rings.next_index[e]]
+    at_a = (a[:, 0] == x) & (a[:, 1] == y)
+    at_b = (b[:, 0] == x) & (b[:, 1] == y)
+    in_box = (
+        (np.minimum(a[:, 0], b[:, 0]) <= x)
+        & (np.maximum(a[:, 0], b[:, 0]) >= x)
+        & (np.minimum(a[:, 1], b[:, 1]) <= y)
+        & (np.maximum(a[:, 1], b[:, 1]) >= y)
+    )
+    up = (a[:, 1] <= y) & (b[:, 1] > y)
+    down = (b[:, 1] <= y) & (a[:, 1] > y)
+    need = np.flatnonzero((up | down | in_box) & ~at_a & ~at_b)
+    o = np.zeros(len(i), dtype=np.int8)
+    o[need] = orient(a[need, 0], a[need, 1], b[need, 0], b[need, 1], x[need], y[need])
+    on_inner = in_box & (o == 0) & ~at_a & ~at_b
+    right = (up & (o > 0)) | (down & (o < 0))
+    owner = rings.owner[e]
+    key = i * (int(owner.max(initial=-1)) + 2) + (owner + 1)
+    keys, inverse = np.unique(key, return_inverse=True)
+    crossings = np.bincount(inverse, weights=right, minlength=len(keys))
+    boundary = np.bincount(inverse, weights=at_a | on_inner, minlength=len(keys)) > 0
+    width = int(owner.max(initial=-1)) + 2
+    k_point, k_owner = keys // width, keys % width - 1
+    odd = crossings % 2 == 1
+    obstacle = (k_owner >= 0) & odd & ~boundary
+    outside = np.zeros(n, dtype=bool)
+    if has_region:
+        in_region = np.zeros(n, dtype=bool)
+        reg = k_owner == -1
+        in_region[k_point[reg]] = odd[reg] | boundary[reg]
+        outside = ~in_region
+    contact = at_a | on_inner
+    return PointLocation(
+        inside_point=k_point[obstacle].astype(np.intp),
+        inside_owner=k_owner[obstacle].astype(np.intp),
+        outside_region=outside,
+        contact_point=i[contact].astype(np.intp),
+        contact_edge=e[contact].astype(np.intp),
+        contact_vertex=at_a[contact],
+    )

@@ -1,0 +1,185 @@
+"""The free space of one obstacle set: exact point status, graph nodes and path checks.
+
+Free space is the plane less the forbidden set, the interior of the union of the closed
+obstacles and of the closed complement of the region. Everything here is decided by the
+exact predicates, on the rings of the input polygons; subsets of the obstacles (ESOVG's
+considered set) are masks over the input indices, the region always included.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass, field
+from enum import Enum
+
+import numpy as np
+from numpy.typing import NDArray
+from shapely.geometry import MultiPolygon, Polygon
+
+from esovg_drive.geometry import FloatArray, IntArray
+from esovg_drive.rings import Rings, build_rings
+from esovg_drive.visibility import (
+    PointLocation,
+    blocking_pairs,
+    covers_neighbourhood,
+    locate_points,
+)
+
+
+class Place(Enum):
+    """Where a point lies: free, inside an obstacle (or a zero-width gap), off the region."""
+
+    FREE = 0
+    INSIDE = 1
+    OUTSIDE = 2
+
+
+@dataclass(frozen=True)
+class Nodes:
+    """Graph nodes of a subset: one ring vertex per point, with its tangency rule."""
+
+    vertex: IntArray
+    """Ring vertex standing for each node."""
+    tangent: NDArray[np.bool_]
+    """Whether the node's edges must be tangent to its ring there (one polygon's corner,
+    nothing else touching it)."""
+
+
+def _cones(rings: Rings, x: tuple[float, float], edges: IntArray, is_vertex: NDArray[np.bool_]):
+    vx = rings.vertex
+    cones = []
+    for f, at in zip(edges.tolist(), is_vertex.tolist(), strict=True):
+        out = (float(vx[rings.next_index[f], 0]), float(vx[rings.next_index[f], 1]))
+        if at:
+            back = (float(vx[rings.prev_index[f], 0]), float(vx[rings.prev_index[f], 1]))
+        else:
+            back = (float(vx[f, 0]), float(vx[f, 1]))
+        cones.append((int(rings.owner[f]), ((x, out), (x, back))))
+    return cones
+
+
+@dataclass
+class FreeSpace:
+    """The rings of ``obstacles`` and ``region``, and where their vertices lie (on demand)."""
+
+    obstacles: list[Polygon | MultiPolygon]
+    region: Polygon | MultiPolygon | None
+    rings: Rings = field(init=False)
+    _vertex_location: PointLocation | None = field(default=None, init=False)
+    _covered: dict[tuple[int, tuple[int, ...]], bool] = field(default_factory=dict, init=False)
+
+    def __post_init__(self) -> None:
+        self.rings = build_rings(self.obstacles, self.region)
+
+    @property
+    def n_obstacles(self) -> int:
+        return len(self.obstacles)
+
+    def _on(self, mask: NDArray[np.bool_] | None) -> NDArray[np.bool_]:
+        """Per owner index (region last, at -1): whether it counts."""
+        if mask is None:
+            return np.ones(self.n_obstacles + 1, dtype=bool)
+        return np.append(mask, True)
+
+    def place(self, xy: FloatArray) -> list[Place]:
+        """Where each point of ``xy`` lies against all obstacles and the region."""
+        loc = locate_points(xy, self.rings, self.region is not None)
+        inside = np.zeros(len(xy), dtype=bool)
+        inside[loc.inside_point] = True
+        counts = loc.n_contacts(len(xy))
+        out: list[Place] = []
+        for k in range(len(xy)):
+            if loc.outside_region[k]:
+                out.append(Place.OUTSIDE)
+            elif inside[k] or (counts[k] > 1 and self._covers(loc, k, xy[k], None)):
+                out.append(Place.INSIDE)
+            else:
+                out.append(Place.FREE)
+        return out
+
+    def _covers(
+        self, loc: PointLocation, k: int, x: FloatArray, on: NDArray[np.bool_] | None
+    ) -> bool:
+        sel = loc.contact_point == k
+        edges, is_vertex = loc.contact_edge[sel], loc.contact_vertex[sel]
+        if on is not None:
+            keep = on[self.rings.owner[edges]]
+            edges, is_vertex = edges[keep], is_vertex[keep]
+        point = (float(x[0]), float(x[1]))
+        return covers_neighbourhood(_cones(self.rings, point, edges, is_vertex))
+
+    @property
+    def vertex_location(self) -> PointLocation:
+        """Every ring vertex located against every ring (computed once)."""
+        if self._vertex_location is None:
+            self._vertex_location = locate_points(
+                self.rings.vertex, self.rings, self.region is not None
+            )
+        return self._vertex_location
+
+    def vertex_state(
+        self, mask: NDArray[np.bool_] | None
+    ) -> tuple[NDArray[np.bool_], NDArray[np.bool_]]:
+        """Per ring vertex, against the obstacles of ``mask`` (all for ``None``) and the
+        region: whether it is forbidden, and whether anything but its own corner touches it.
+        """
+        rings, loc = self.rings, self.vertex_location
+        on = self._on(mask)
+        forbidden = loc.outside_region.copy()
+        forbidden[loc.inside_point[on[loc.inside_owner]]] = True
+        contact_on = on[rings.owner[loc.contact_edge]]
+        touched = np.bincount(loc.contact_point[contact_on], minlength=rings.n_edges) > 1
+        for e in np.flatnonzero(touched & ~forbidden & on[rings.owner]).tolist():
+            sel = (loc.contact_point == e) & contact_on
+            key = (e, tuple(loc.contact_edge[sel].tolist()))
+            if key not in self._covered:
+                self._covered[key] = self._covers(loc, e, rings.vertex[e], on)
+            forbidden[e] = self._covered[key]
+        return forbidden, touched
+
+    def nodes(self, mask: NDArray[np.bool_] | None, start: FloatArray, goal: FloatArray) -> Nodes:
+        """Graph nodes over ``mask``: free convex corners and every free point where
+        boundaries touch (a path may bend there at any angle), one per point."""
+        rings = self.rings
+        on = self._on(mask)
+        forbidden, touched = self.vertex_state(mask)
+        cand = np.flatnonzero(on[rings.owner] & ~forbidden & ((rings.turn > 0) | touched))
+        if len(cand):
+            cand = cand[np.unique(rings.location[cand], return_index=True)[1]]
+            xy = rings.vertex[cand]
+            cand = cand[~(np.all(xy == start, axis=1) | np.all(xy == goal, axis=1))]
+        return Nodes(cand.astype(np.intp), ~touched[cand])
+
+    def path_blockers(
+        self, path: FloatArray, mask: NDArray[np.bool_], first_only: bool
+    ) -> IntArray:
+        """Obstacles outside ``mask`` that the polyline ``path`` (planned over ``mask``,
+        ends free) runs into: through a vertex of the path or along a segment."""
+        rings = self.rings
+        found: list[int] = []
+        vertices = path[1:-1]
+        if len(vertices):
+            idx = _vertex_indices(rings, vertices)
+            forbidden, _ = self.vertex_state(None)
+            for e in idx[forbidden[idx]].tolist():
+                loc = self.vertex_location
+                owners = loc.inside_owner[loc.inside_point == e].tolist()
+                sel = loc.contact_point == e
+                owners += rings.owner[loc.contact_edge[sel]].tolist()
+                found += [k for k in owners if k >= 0 and not mask[k]]
+                if first_only and found:
+                    return np.asarray(found[:1], dtype=np.intp)
+        # Segments: free among ``mask`` already, so every blocking pair (a single polygon's,
+        # or two edges covering both sides) names an obstacle outside it.
+        keep = np.any(path[1:] != path[:-1], axis=1)
+        _, edge, _ = blocking_pairs(path[:-1][keep], path[1:][keep], rings)
+        owners = rings.owner[edge]
+        found += [k for k in np.unique(owners).tolist() if k >= 0 and not mask[k]]
+        return np.unique(np.asarray(found, dtype=np.intp))
+
+
+def _vertex_indices(rings: Rings, xy: FloatArray) -> IntArray:
+    """For points that are ring vertices, one ring vertex index each."""
+    out = np.empty(len(xy), dtype=np.intp)
+    for k, p in enumerate(xy):
+        out[k] = int(np.flatnonzero(np.all(rings.vertex == p, axis=1))[0])
+    return out

@@ -1,0 +1,177 @@
+"""Exact sign predicates on double-precision inputs: a floating-point filter, exact fallback.
+
+Every geometric decision of the planner reduces to the sign of one of two expressions in
+the coordinates of input points (doubles as given, never rounded results):
+
+* ``cross_sign(a, b, c, d)`` = sign((b - a) x (d - c)), orientation when ``c = a``;
+* ``dot_sign(a, b, c, d)`` = sign((b - a) . (d - c)).
+
+Both are ``u1 * v2 -/+ v1 * u2`` of four differences of inputs. Evaluated in doubles, the
+error is at most ``(3 + 16 eps) eps (|u1 v2| + |v1 u2|)`` (Shewchuk's ``ccwerrboundA``,
+eps = 2^-53), which holds whatever points the differences are of. A sign is accepted
+when the computed value exceeds that bound; the rest (exact zeros and near-degenerate
+cases, usually a handful) are decided exactly: a difference that is exactly zero fixes
+its product's sign at once, and the others are evaluated in Python integers.
+"""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+from numpy.typing import NDArray
+
+FloatArray = NDArray[np.float64]
+SignArray = NDArray[np.int8]
+
+_EPS = 2.0**-53
+#: Shewchuk's ccwerrboundA: relative error bound of the two-product determinant.
+ERROR_BOUND = (3.0 + 16.0 * _EPS) * _EPS
+#: Below this magnitude underflow could break the relative bound: decide exactly.
+_TINY = 2.0**-900
+
+
+def _exact_sign(coords: tuple[float, ...], dot: bool) -> int:
+    """Exact sign of ``(bx-ax)(dy-cy) - (by-ay)(dx-cx)`` (or the dot form) in integers."""
+    ratios = [x.as_integer_ratio() for x in coords]
+    shift = max(den.bit_length() for _, den in ratios) - 1
+    ax, ay, bx, by, cx, cy, dx, dy = (
+        num << (shift - den.bit_length() + 1) for num, den in ratios
+    )
+    if dot:
+        value = (bx - ax) * (dx - cx) + (by - ay) * (dy - cy)
+    else:
+        value = (bx - ax) * (dy - cy) - (by - ay) * (dx - cx)
+    return (value > 0) - (value < 0)
+
+
+def _two_product_sign(
+    ax: FloatArray,
+    ay: FloatArray,
+    bx: FloatArray,
+    by: FloatArray,
+    cx: FloatArray,
+    cy: FloatArray,
+    dx: FloatArray,
+    dy: FloatArray,
+    dot: bool,
+) -> SignArray:
+    with np.errstate(all="ignore"):
+        return _filtered_sign(ax, ay, bx, by, cx, cy, dx, dy, dot)
+
+
+def _filtered_sign(
+    ax: FloatArray,
+    ay: FloatArray,
+    bx: FloatArray,
+    by: FloatArray,
+    cx: FloatArray,
+    cy: FloatArray,
+    dx: FloatArray,
+    dy: FloatArray,
+    dot: bool,
+) -> SignArray:
+    u1, v1 = bx - ax, by - ay
+    if dot:  # det = left - right = u1 (dx - cx) + v1 (dy - cy)
+        left, right = u1 * (dx - cx), -(v1 * (dy - cy))
+    else:
+        left, right = u1 * (dy - cy), v1 * (dx - cx)
+    det = left - right
+    bound = ERROR_BOUND * (np.abs(left) + np.abs(right))
+    sign = np.sign(det).astype(np.int8)
+    unsure = ~((np.abs(det) > bound) & (bound > _TINY))  # also catches inf and nan
+    if not unsure.any():
+        return sign
+    k = np.flatnonzero(unsure)
+    # A zero difference makes its product exactly zero; the other product's sign is then
+    # the product of two exact difference signs.
+    du1, dv1 = np.sign(u1[k]), np.sign(v1[k])
+    if dot:
+        du2, dv2 = np.sign(dx[k] - cx[k]), np.sign(dy[k] - cy[k])
+        left_s, right_s = du1 * du2, -(dv1 * dv2)
+    else:
+        du2, dv2 = np.sign(dy[k] - cy[k]), np.sign(dx[k] - cx[k])
+        left_s, right_s = du1 * du2, dv1 * dv2
+    left_zero, right_zero = left_s == 0, right_s == 0
+    resolved = left_zero | right_zero
+    sign[k[resolved]] = np.where(left_zero, -right_s, left_s)[resolved].astype(np.int8)
+    rest = k[~resolved]
+    if len(rest):
+        cols = [ax, ay, bx, by, cx, cy, dx, dy]
+        rows = zip(*(np.asarray(c)[rest].tolist() for c in cols), strict=True)
+        sign[rest] = [_exact_sign(row, dot) for row in rows]
+    return sign
+
+
+def cross_sign(
+    ax: FloatArray,
+    ay: FloatArray,
+    bx: FloatArray,
+    by: FloatArray,
+    cx: FloatArray,
+    cy: FloatArray,
+    dx: FloatArray,
+    dy: FloatArray,
+) -> SignArray:
+    """Exact sign of the cross product ``(b - a) x (d - c)``, element-wise, as int8.
+
+    ``+1`` when ``d - c`` points counter-clockwise of ``b - a``. Arguments broadcast.
+
+    >>> z = np.zeros(1)
+    >>> int(cross_sign(z, z, z + 1, z, z, z, z + 0.1, z + 1e-300)[0])
+    1
+    """
+    arrays = np.broadcast_arrays(*(np.asarray(v, dtype=np.float64) for v in (
+        ax, ay, bx, by, cx, cy, dx, dy)))
+    return _two_product_sign(*arrays, dot=False)
+
+
+def dot_sign(
+    ax: FloatArray,
+    ay: FloatArray,
+    bx: FloatArray,
+    by: FloatArray,
+    cx: FloatArray,
+    cy: FloatArray,
+    dx: FloatArray,
+    dy: FloatArray,
+) -> SignArray:
+    """Exact sign of the dot product ``(b - a) . (d - c)``, element-wise, as int8."""
+    arrays = np.broadcast_arrays(*(np.asarray(v, dtype=np.float64) for v in (
+        ax, ay, bx, by, cx, cy, dx, dy)))
+    return _two_product_sign(*arrays, dot=True)
+
+
+def orient(
+    ax: FloatArray, ay: FloatArray, bx: FloatArray, by: FloatArray, cx: FloatArray, cy: FloatArray
+) -> SignArray:
+    """Exact orientation of ``c`` against the line ``a -> b``: +1 left, -1 right, 0 on it."""
+    return cross_sign(ax, ay, bx, by, ax, ay, cx, cy)
+
+
+Point = tuple[float, float]
+
+
+def cross_sign_scalar(a: Point, b: Point, c: Point, d: Point) -> int:
+    """:func:`cross_sign` for points given as plain float pairs (scalar, exact)."""
+    try:
+        left = (b[0] - a[0]) * (d[1] - c[1])
+        right = (b[1] - a[1]) * (d[0] - c[0])
+    except OverflowError:  # pragma: no cover - floats overflow to inf, not raise
+        left = right = math.inf
+    det = left - right
+    bound = ERROR_BOUND * (abs(left) + abs(right))
+    if abs(det) > bound and bound > _TINY and math.isfinite(det):
+        return 1 if det > 0 else -1
+    return _exact_sign((*a, *b, *c, *d), dot=False)
+
+
+def dot_sign_scalar(a: Point, b: Point, c: Point, d: Point) -> int:
+    """:func:`dot_sign` for points given as plain float pairs (scalar, exact)."""
+    left = (b[0] - a[0]) * (d[0] - c[0])
+    right = -((b[1] - a[1]) * (d[1] - c[1]))
+    det = left - right
+    bound = ERROR_BOUND * (abs(left) + abs(right))
+    if abs(det) > bound and bound > _TINY and math.isfinite(det):
+        return 1 if det > 0 else -1
+    return _exact_sign((*a, *b, *c, *d), dot=True)
