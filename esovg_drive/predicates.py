@@ -29,6 +29,8 @@ _EPS = 2.0**-53
 ERROR_BOUND = (3.0 + 16.0 * _EPS) * _EPS
 #: Below this magnitude underflow could break the relative bound: decide exactly.
 _TINY = 2.0**-900
+#: Added to the bound: covers the absolute error of gradual underflow (a few 2^-1074).
+_ABS_FLOOR = 2.0**-1000
 
 
 def _exact_sign(coords: tuple[float, ...], dot: bool) -> int:
@@ -77,9 +79,12 @@ def _filtered_sign(
     else:
         left, right = u1 * (dy - cy), v1 * (dx - cx)
     det = left - right
-    bound = ERROR_BOUND * (np.abs(left) + np.abs(right))
-    sign = np.sign(det).astype(np.int8)
-    unsure = ~((np.abs(det) > bound) & (bound > _TINY))  # also catches inf and nan
+    bound = np.abs(left)
+    bound += np.abs(right)
+    bound *= ERROR_BOUND
+    bound += _ABS_FLOOR
+    sign = (det > 0).view(np.int8) - (det < 0).view(np.int8)
+    unsure = ~(np.abs(det) > bound)  # also catches inf and nan
     if not unsure.any():
         return sign
     k = np.flatnonzero(unsure)
@@ -95,6 +100,12 @@ def _filtered_sign(
     left_zero, right_zero = left_s == 0, right_s == 0
     resolved = left_zero | right_zero
     sign[k[resolved]] = np.where(left_zero, -right_s, left_s)[resolved].astype(np.int8)
+    if not dot:
+        # The same two points twice (either way round): parallel, a zero cross product.
+        same = (ax[k] == cx[k]) & (ay[k] == cy[k]) & (bx[k] == dx[k]) & (by[k] == dy[k])
+        same |= (ax[k] == dx[k]) & (ay[k] == dy[k]) & (bx[k] == cx[k]) & (by[k] == cy[k])
+        sign[k[same & ~resolved]] = 0
+        resolved |= same
     rest = k[~resolved]
     if len(rest):
         cols = [ax, ay, bx, by, cx, cy, dx, dy]

@@ -184,14 +184,17 @@ def _candidate_pairs(p: FloatArray, q: FloatArray, rings: Rings) -> tuple[IntArr
         m, g = np.nonzero(overlap)
         m = m + s
         d = q[m] - p[m]
+        bx0, by0 = box[g, 0] - p[m, 0], box[g, 1] - p[m, 1]
+        bx1, by1 = box[g, 2] - p[m, 0], box[g, 3] - p[m, 1]
+        # One error bound for the four corners (each term's magnitude at most this).
+        bound = np.abs(d[:, 0]) * np.maximum(np.abs(by0), np.abs(by1))
+        bound += np.abs(d[:, 1]) * np.maximum(np.abs(bx0), np.abs(bx1))
+        bound *= ERROR_BOUND
         all_pos = np.ones(len(m), dtype=bool)
         all_neg = np.ones(len(m), dtype=bool)
         with np.errstate(all="ignore"):
-            for cx, cy in ((0, 1), (2, 1), (2, 3), (0, 3)):
-                left = d[:, 0] * (box[g, cy] - p[m, 1])
-                right = d[:, 1] * (box[g, cx] - p[m, 0])
-                o = left - right
-                bound = ERROR_BOUND * (np.abs(left) + np.abs(right))
+            for cx, cy in ((bx0, by0), (bx1, by0), (bx1, by1), (bx0, by1)):
+                o = d[:, 0] * cy - d[:, 1] * cx
                 all_pos &= o > bound
                 all_neg &= o < -bound
         touch = ~(all_pos | all_neg)
@@ -273,12 +276,33 @@ def _blocking(
 ) -> tuple[NDArray[np.bool_], NDArray[np.bool_]]:
     """Per (segment m, edge e) pair: does edge e or its start vertex block segment m on its
     own, and does the edge lie along the segment (for the union test)?"""
-    px, py, qx, qy = p[m, 0], p[m, 1], q[m, 0], q[m, 1]
     a = rings.vertex[e]
     b = rings.vertex[rings.next_index[e]]
+    o_a = orient(p[m, 0], p[m, 1], q[m, 0], q[m, 1], a[:, 0], a[:, 1])
+    o_b = orient(p[m, 0], p[m, 1], q[m, 0], q[m, 1], b[:, 0], b[:, 1])
+    blocked = np.zeros(len(m), dtype=bool)
+    collinear = (o_a == 0) & (o_b == 0)
+    # An edge strictly on one side of the segment's line cannot meet it: done.
+    near = np.flatnonzero(o_a * o_b <= 0)
+    m, e, a, b, o_a, o_b = m[near], e[near], a[near], b[near], o_a[near], o_b[near]
+    blocked[near] = _blocking_near(p, q, m, e, a, b, o_a, o_b, rings)
+    return blocked, collinear
+
+
+def _blocking_near(
+    p: FloatArray,
+    q: FloatArray,
+    m: IntArray,
+    e: IntArray,
+    a: FloatArray,
+    b: FloatArray,
+    o_a: NDArray[np.int8],
+    o_b: NDArray[np.int8],
+    rings: Rings,
+) -> NDArray[np.bool_]:
+    """:func:`_blocking` for pairs whose edge meets the segment's line."""
+    px, py, qx, qy = p[m, 0], p[m, 1], q[m, 0], q[m, 1]
     ax, ay, bx, by = a[:, 0], a[:, 1], b[:, 0], b[:, 1]
-    o_a = orient(px, py, qx, qy, ax, ay)
-    o_b = orient(px, py, qx, qy, bx, by)
     o_p = orient(ax, ay, bx, by, px, py)
     o_q = orient(ax, ay, bx, by, qx, qy)
     blocked = (o_a * o_b < 0) & (o_p * o_q < 0)
@@ -329,7 +353,7 @@ def _blocking(
             if _pinch_at(rings, int(e[hit[k]]), _pt(end[m[hit[k]]])):
                 hit[k] = -1  # judged at the polygon's own vertex there
         blocked[hit[hit >= 0]] = True
-    return blocked, (o_a == 0) & (o_b == 0)
+    return blocked
 
 
 def blocking_pairs(

@@ -1,0 +1,112 @@
+"""ESOVG's widening: entry angles, the graph kept between widenings, the angles tried."""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+import shapely
+from conftest import float_convex
+from hypothesis import HealthCheck, assume, given, settings
+from hypothesis import strategies as st
+from shapely.geometry import Polygon, box
+
+from esovg_drive import equilateral_space, plan
+from esovg_drive.freespace import FreeSpace
+from esovg_drive.geometry import entry_angles
+from esovg_drive.graph import VisibilityGraph
+
+SETTINGS = {"deadline": None, "suppress_health_check": [HealthCheck.too_slow]}
+
+endpoint = st.tuples(st.floats(-4, 20), st.floats(-4, 20))
+
+
+def _meets(start, goal, obstacle: Polygon, rho: float) -> bool:
+    if rho >= 90.0:
+        return True
+    return bool(obstacle.intersects(Polygon(equilateral_space(start, goal, rho))))
+
+
+@settings(max_examples=150, **SETTINGS)
+@given(float_convex(), endpoint, endpoint)
+def test_entry_angle_is_where_the_space_first_meets_the_obstacle(obstacle, start, goal) -> None:
+    # The angles are float estimates (the planner confirms each with the space itself):
+    # checked to 1e-6 degrees where the geometry is not within rounding of an endpoint.
+    start, goal = np.array(start), np.array(goal)
+    assume(np.hypot(*(goal - start)) > 1e-3)
+    assume(obstacle.distance(shapely.Point(start)) > 1e-6)
+    assume(obstacle.distance(shapely.Point(goal)) > 1e-6)
+    coords = np.asarray(obstacle.exterior.coords)[:-1]
+    a, b = coords, np.roll(coords, -1, axis=0)
+    angle = float(entry_angles(start, goal, a, b, np.zeros(len(a), np.intp), 1)[0])
+    tol = 1e-6
+    if angle < 89.0:
+        assert _meets(start, goal, obstacle, angle + tol)
+    if angle > tol:
+        assert not _meets(start, goal, obstacle, min(angle, 89.9) - tol) or angle >= 89.9
+
+
+def _edges(graph: VisibilityGraph) -> set[tuple[tuple[float, float], tuple[float, float]]]:
+    out = set()
+    for i, j in zip(graph.edge_i.tolist(), graph.edge_j.tolist(), strict=True):
+        p, q = tuple(graph.xy[i].tolist()), tuple(graph.xy[j].tolist())
+        out.add((min(p, q), max(p, q)))
+    return out
+
+
+@settings(max_examples=120, **SETTINGS)
+@given(
+    st.lists(float_convex(), min_size=2, max_size=7),
+    st.lists(st.booleans(), min_size=7, max_size=7),
+    st.lists(st.booleans(), min_size=7, max_size=7),
+)
+def test_grown_graph_equals_a_fresh_one(obstacles, first, second) -> None:
+    start, goal = np.array([-3.0, 8.0]), np.array([19.0, 8.0])
+    space = FreeSpace(list(obstacles), None)
+    places = space.place(np.array([start, goal]))
+    if any(p.value for p in places):
+        return
+    n = len(obstacles)
+    m1 = np.array(first[:n])
+    m2 = m1 | np.array(second[:n])
+    grown = VisibilityGraph(space, start, goal)
+    grown.grow(m1)
+    grown.grow(m2)
+    fresh = VisibilityGraph(space, start, goal)
+    fresh.grow(m2)
+    assert _edges(grown) == _edges(fresh)
+    assert sorted(map(tuple, grown.xy.tolist())) == sorted(map(tuple, fresh.xy.tolist()))
+
+
+def test_grown_graph_closes_an_edge_along_a_new_shared_edge() -> None:
+    # The old box's edge y = 0 carries a graph edge; a new box below shares that edge, and
+    # together they close it (neither alone does).
+    old, new = box(0, 0, 2, 2), box(0.5, -2, 1.5, 0)
+    space = FreeSpace([old, new], None)
+    start, goal = np.array([-1.0, 0.0]), np.array([3.0, 0.0])
+    graph = VisibilityGraph(space, start, goal)
+    graph.grow(np.array([True, False]))
+    assert ((-1.0, 0.0), (3.0, 0.0)) in _edges(graph)
+    graph.grow(np.array([True, True]))
+    assert ((-1.0, 0.0), (3.0, 0.0)) not in _edges(graph)
+    fresh = VisibilityGraph(space, start, goal)
+    fresh.grow(np.array([True, True]))
+    assert _edges(graph) == _edges(fresh)
+
+
+def test_tiny_rho_step_jumps_to_the_entry_angle() -> None:
+    # A wall across the base line: the path must go round its end, far out of the
+    # equilateral space at 1 degree, and each widening of 1e-6 degrees would add nothing.
+    wall = box(4.9, -6, 5.1, 6)
+    side = box(4.0, 7.0, 6.0, 9.0)  # enters the space near 50 degrees
+    result = plan((0, 0), (10, 0), [wall, side], rho=1.0, rho_step=1e-6)
+    vg = plan((0, 0), (10, 0), [wall, side], method="vg")
+    assert result.found and math.isclose(result.length, vg.length, rel_tol=1e-12)
+    k = (result.rho - 1.0) / 1e-6
+    assert abs(k - round(k)) < 1e-3 * max(1.0, k)  # a multiple of rho_step past rho
+    considered = [
+        i for i, o in enumerate([wall, side])
+        if o.intersects(Polygon(equilateral_space((0, 0), (10, 0), result.rho)))
+    ]
+    assert result.considered_indices.tolist() == considered
+    assert result.widenings <= 2
