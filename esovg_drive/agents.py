@@ -131,6 +131,10 @@ class StepReport:
     graph_ms: float = 0.0
     search_ms: float = 0.0
     validate_ms: float = 0.0
+    straight: bool = False
+    """Whether the step was decided by the free straight segment: it made at least one
+    plan, and every plan was answered by the straight segment to its target, with no
+    graph (the same shortcut for every method, the full VG's included)."""
     path: np.ndarray = field(default_factory=lambda: np.zeros((0, 2)), repr=False)
     lookahead_point: np.ndarray | None = field(default=None, repr=False)
     polygons: tuple[Polygon, ...] = field(default=(), repr=False)
@@ -230,6 +234,8 @@ class PlanningAgent:
         self._region_key: int | None = None
         self._region: Polygon | MultiPolygon | None = None
         self._windows: dict[tuple[int, int], Polygon | MultiPolygon | None] = {}
+        self._straight_plans = 0
+        """Plans of the current step answered by the free straight segment (``_plan_to``)."""
 
     @classmethod
     def from_preset(cls, preset: AgentPreset) -> PlanningAgent:
@@ -522,6 +528,7 @@ class PlanningAgent:
         best: tuple[float, PlanResult, Any] | None = None
         last_result: PlanResult | None = None
         n_plans = 0
+        self._straight_plans = 0
         phases = np.zeros(5)  # prepare, filter, graph, search, validate (s)
         present_kept = present.subset(kept) if dropped else present
         # Candidate lanes: the ego's, then left, then right. A lane is skipped, before its
@@ -617,6 +624,7 @@ class PlanningAgent:
             graph_ms=float(phases[2]) * 1e3,
             search_ms=float(phases[3]) * 1e3,
             validate_ms=float(phases[4]) * 1e3,
+            straight=n_plans > 0 and self._straight_plans == n_plans,
             path=path,
             lookahead_point=command.lookahead_point,
             polygons=tuple(polygons),
@@ -694,6 +702,11 @@ class PlanningAgent:
         ``U`` is the shortest in the whole region too: the shortest path there is no longer,
         so it lies within the ellipse, so in the clipped region. Otherwise (or for a simple
         region) the plan is made in the whole region, prepared once per step (``full``).
+
+        First of all, for every method: a free straight segment from ``start`` to ``goal``
+        is the shortest path (the full visibility graph would find that very segment), so
+        it is returned at once, with no graph, and counted in ``_straight_plans``. For
+        ``"vg"`` the result reports every obstacle as considered, as the full graph does.
         """
         kwargs = {
             "method": self.planner.method,
@@ -704,11 +717,17 @@ class PlanningAgent:
             full.append(prepare(polygons, region, check=False))  # valid by construction
         scene = full[0]
         before = scene.prepare_s
-        if self.planner.method != "vg":
-            # A free straight segment needs no graph (nor clipping).
-            direct = scene.straight(start, goal, self.planner.method, self.planner.rho_deg)
-            if direct is not None:
-                return direct, scene.prepare_s - before, [direct.timings]
+        # A free straight segment needs no graph (nor clipping), whatever the method.
+        direct = scene.straight(start, goal, self.planner.method, self.planner.rho_deg)
+        if direct is not None:
+            if self.planner.method == "vg":
+                every = np.arange(direct.total, dtype=np.intp)
+                every.setflags(write=False)
+                direct = dataclasses.replace(
+                    direct, rho=90.0, considered=direct.total, considered_indices=every
+                )
+            self._straight_plans += 1
+            return direct, scene.prepare_s - before, [direct.timings]
         spent = 0.0
         tried: list[PlanTimings] = []
         if region is not None and shapely.get_num_coordinates(region) > CLIP_MIN_VERTICES:

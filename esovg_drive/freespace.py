@@ -16,12 +16,14 @@ from numpy.typing import NDArray
 from shapely.geometry import MultiPolygon, Polygon
 
 from esovg_drive.geometry import FloatArray, IntArray
-from esovg_drive.rings import Rings, build_rings
+from esovg_drive.rings import Rings, build_rings, raw_edges
 from esovg_drive.visibility import (
     PointLocation,
     blocking_pairs,
     covers_neighbourhood,
+    local_cones,
     locate_points,
+    straight_check,
 )
 
 
@@ -63,12 +65,21 @@ class FreeSpace:
 
     obstacles: list[Polygon | MultiPolygon]
     region: Polygon | MultiPolygon | None
-    rings: Rings = field(init=False)
+    _rings: Rings | None = field(default=None, init=False)
     _vertex_location: PointLocation | None = field(default=None, init=False)
     _covered: dict[tuple[int, tuple[int, ...]], bool] = field(default_factory=dict, init=False)
 
-    def __post_init__(self) -> None:
-        self.rings = build_rings(self.obstacles, self.region)
+    @property
+    def rings(self) -> Rings:
+        """The oriented rings of the obstacles and the region (built on first use)."""
+        if self._rings is None:
+            self._rings = build_rings(self.obstacles, self.region)
+        return self._rings
+
+    def straight_check(self, start: FloatArray, goal: FloatArray) -> bool | None:
+        """:func:`~esovg_drive.visibility.straight_check` on the raw edges (no rings)."""
+        a, b, owner = raw_edges(self.obstacles, self.region)
+        return straight_check(start, goal, a, b, owner, self.region is not None)
 
     @property
     def n_obstacles(self) -> int:
@@ -109,10 +120,11 @@ class FreeSpace:
 
     @property
     def vertex_location(self) -> PointLocation:
-        """Every ring vertex located against every ring (computed once)."""
+        """Every ring vertex located against the other polygons (computed once)."""
         if self._vertex_location is None:
+            rings = self.rings
             self._vertex_location = locate_points(
-                self.rings.vertex, self.rings, self.region is not None
+                rings.vertex, rings, self.region is not None, own=rings.owner
             )
         return self._vertex_location
 
@@ -120,19 +132,25 @@ class FreeSpace:
         self, mask: NDArray[np.bool_] | None
     ) -> tuple[NDArray[np.bool_], NDArray[np.bool_]]:
         """Per ring vertex, against the obstacles of ``mask`` (all for ``None``) and the
-        region: whether it is forbidden, and whether anything but its own corner touches it.
+        region: whether it is forbidden, and whether anything but its own corner touches it
+        (another polygon's boundary, or its own polygon elsewhere on its rings).
         """
         rings, loc = self.rings, self.vertex_location
         on = self._on(mask)
-        forbidden = loc.outside_region.copy()
+        forbidden = loc.outside_region & (rings.owner >= 0)
         forbidden[loc.inside_point[on[loc.inside_owner]]] = True
         contact_on = on[rings.owner[loc.contact_edge]]
-        touched = np.bincount(loc.contact_point[contact_on], minlength=rings.n_edges) > 1
+        others = np.bincount(loc.contact_point[contact_on], minlength=rings.n_edges)
+        touched = (others > 0) | rings.pinch
         for e in np.flatnonzero(touched & ~forbidden & on[rings.owner]).tolist():
             sel = (loc.contact_point == e) & contact_on
             key = (e, tuple(loc.contact_edge[sel].tolist()))
             if key not in self._covered:
-                self._covered[key] = self._covers(loc, e, rings.vertex[e], on)
+                x = (float(rings.vertex[e, 0]), float(rings.vertex[e, 1]))
+                own = int(rings.owner[e])
+                cones = [(own, c) for c in local_cones(x, rings, own)]
+                cones += _cones(rings, x, loc.contact_edge[sel], loc.contact_vertex[sel])
+                self._covered[key] = covers_neighbourhood(cones)
             forbidden[e] = self._covered[key]
         return forbidden, touched
 

@@ -18,8 +18,9 @@ from numpy.typing import NDArray
 
 from esovg_drive.freespace import FreeSpace
 from esovg_drive.geometry import FloatArray, IntArray
+from esovg_drive.predicates import ERROR_BOUND
 from esovg_drive.search import astar_dense, dense_weights
-from esovg_drive.visibility import blocking_pairs, tangent_at
+from esovg_drive.visibility import blocking_pairs
 
 
 class VisibilityGraph:
@@ -105,13 +106,28 @@ class VisibilityGraph:
         self.graph_s += time.perf_counter() - t0
 
     def _tangent_pairs(self, i: IntArray, j: IntArray) -> tuple[IntArray, IntArray]:
-        """Drop pairs that are not tangent at a corner node they leave."""
+        """Drop pairs that are certainly not tangent at a corner node they leave.
+
+        A float filter: a pair is dropped only when both ring neighbours of the corner lie
+        on opposite sides of its line beyond Shewchuk's error bound (keeping a pair that
+        is not tangent costs time, dropping one that is could cost the shortest path).
+        """
+        d = self.xy[j] - self.xy[i]
         keep = np.ones(len(i), dtype=bool)
-        for a, b in ((i, j), (j, i)):
-            t = np.flatnonzero(self.tangent[a])
-            keep[t] &= tangent_at(
-                self.xy[a[t]], self.prev_pt[a[t]], self.next_pt[a[t]], self.xy[a[t]], self.xy[b[t]]
-            )
+        to_prev = self.prev_pt - self.xy
+        to_next = self.next_pt - self.xy
+        with np.errstate(all="ignore"):
+            for a in (i, j):
+                t = np.flatnonzero(self.tangent[a])
+                dx, dy = d[t, 0], d[t, 1]
+                w_prev, w_next = to_prev[a[t]], to_next[a[t]]
+                l_p, r_p = dx * w_prev[:, 1], dy * w_prev[:, 0]
+                l_n, r_n = dx * w_next[:, 1], dy * w_next[:, 0]
+                s_p, s_n = l_p - r_p, l_n - r_n
+                b_p = ERROR_BOUND * (np.abs(l_p) + np.abs(r_p))
+                b_n = ERROR_BOUND * (np.abs(l_n) + np.abs(r_n))
+                across = ((s_p > b_p) & (s_n < -b_n)) | ((s_p < -b_p) & (s_n > b_n))
+                keep[t[across]] = False
         return i[keep], j[keep]
 
     def shortest_path(self) -> tuple[FloatArray, float]:

@@ -273,10 +273,14 @@ def _straight(
     space = scene.space
     t1 = time.perf_counter()
     ends = np.array([start_xy, goal_xy])
-    if space.place(ends) != [Place.FREE, Place.FREE]:
+    quick = space.straight_check(start_xy, goal_xy)
+    if quick is False:
         return None
-    if segments_blocked(ends[:1], ends[1:], space.rings)[0]:
-        return None
+    if quick is None:
+        if space.place(ends) != [Place.FREE, Place.FREE]:
+            return None
+        if segments_blocked(ends[:1], ends[1:], space.rings)[0]:
+            return None
     t2 = time.perf_counter()
     array = scene.array
     considered = np.zeros(0, dtype=np.intp)

@@ -186,3 +186,29 @@ def dot_sign_scalar(a: Point, b: Point, c: Point, d: Point) -> int:
     if abs(det) > bound and bound > _TINY and math.isfinite(det):
         return 1 if det > 0 else -1
     return _exact_sign((*a, *b, *c, *d), dot=True)
+
+
+def orient_along(p: FloatArray, q: FloatArray, c: FloatArray) -> SignArray:
+    """:func:`orient` of points ``c`` against lines ``p -> q``, all ``(M, 2)`` arrays.
+
+    The same filter and fallback, with the direction ``q - p`` shared: the hot path of
+    the segment tests.
+    """
+    with np.errstate(all="ignore"):
+        dx = q[:, 0] - p[:, 0]
+        dy = q[:, 1] - p[:, 1]
+        left = dx * (c[:, 1] - p[:, 1])
+        right = dy * (c[:, 0] - p[:, 0])
+        det = left - right
+        np.abs(left, out=left)
+        np.abs(right, out=right)
+        left += right
+        left *= ERROR_BOUND
+        left += _ABS_FLOOR
+        sign = (det > 0).view(np.int8) - (det < 0).view(np.int8)
+        np.abs(det, out=det)
+        unsure = np.flatnonzero(~(det > left))
+    if len(unsure):
+        k = unsure
+        sign[k] = orient(p[k, 0], p[k, 1], q[k, 0], q[k, 1], c[k, 0], c[k, 1])
+    return sign

@@ -9,6 +9,7 @@ where only a union forbids (a segment along edges that cover both of its sides).
 
 from __future__ import annotations
 
+import weakref
 from collections.abc import Sequence
 from dataclasses import dataclass
 
@@ -45,6 +46,7 @@ class Rings:
     pinch : (E,) whether the vertex's own polygon touches itself there (another of its
         ring vertices at the point, or one of its edges through it).
     edge_pinch : (E,) whether a vertex of the edge's own polygon lies inside edge ``e``.
+    edge_box : (E, 4) ``xmin, ymin, xmax, ymax`` of each edge.
     """
 
     vertex: FloatArray
@@ -59,6 +61,7 @@ class Rings:
     location: IntArray
     pinch: NDArray[np.bool_]
     edge_pinch: NDArray[np.bool_]
+    edge_box: FloatArray
 
     @property
     def n_edges(self) -> int:
@@ -86,6 +89,7 @@ class Rings:
             location=self.location[mask],
             pinch=self.pinch[mask],
             edge_pinch=self.edge_pinch[mask],
+            edge_box=self.edge_box[mask],
         )
 
     def edge_ends(self) -> tuple[FloatArray, FloatArray]:
@@ -110,7 +114,8 @@ def _empty() -> Rings:
     f = np.zeros((0, 2))
     i = np.zeros(0, dtype=np.intp)
     b = np.zeros(0, dtype=bool)
-    return Rings(f, i, i, np.zeros(0, np.int8), i, i, i, np.zeros((0, 4)), i, i, b, b)
+    box = np.zeros((0, 4))
+    return Rings(f, i, i, np.zeros(0, np.int8), i, i, i, box, i, i, b, b, box)
 
 
 def _self_touching(
@@ -139,6 +144,87 @@ def _self_touching(
     return pinch, edge_pinch
 
 
+#: Rings of recent regions, by the region object (a region is often reused across plans).
+_REGION_RINGS: dict[int, tuple[weakref.ref[Polygon | MultiPolygon], Rings]] = {}
+_REGION_CACHE_SIZE = 32
+
+
+def _region_rings(region: Polygon | MultiPolygon) -> Rings:
+    hit = _REGION_RINGS.get(id(region))
+    if hit is not None and hit[0]() is region:
+        return hit[1]
+    parts = list(getattr(region, "geoms", [region]))
+    rings = _build(parts, [-1] * len(parts))
+    if len(_REGION_RINGS) >= _REGION_CACHE_SIZE:
+        _REGION_RINGS.clear()
+    _REGION_RINGS[id(region)] = (weakref.ref(region), rings)
+    return rings
+
+
+#: Edges of recent regions, by the region object.
+_REGION_EDGES: dict[int, tuple[weakref.ref[Polygon | MultiPolygon], tuple[FloatArray, ...]]] = {}
+
+
+def _edge_arrays(
+    geoms: Sequence[Polygon | MultiPolygon],
+) -> tuple[FloatArray, FloatArray, IntArray]:
+    rings, geom = shapely.get_rings(np.asarray(geoms, dtype=object), return_index=True)
+    coords, ring = shapely.get_coordinates(rings, return_index=True)
+    same = ring[1:] == ring[:-1]
+    return coords[:-1][same], coords[1:][same], geom[ring[:-1][same]]
+
+
+def raw_edges(
+    obstacles: Sequence[Polygon | MultiPolygon], region: Polygon | MultiPolygon | None
+) -> tuple[FloatArray, FloatArray, IntArray]:
+    """Every ring edge ``(a, b, owner)`` as given, unoriented (region edges: owner -1).
+
+    Cheaper than :func:`build_rings`, for tests that need neither orientation nor index.
+    """
+    parts = [_edge_arrays(obstacles)] if len(obstacles) else []
+    if region is not None:
+        hit = _REGION_EDGES.get(id(region))
+        if hit is None or hit[0]() is not region:
+            a, b, _ = _edge_arrays([region])
+            if len(_REGION_EDGES) >= _REGION_CACHE_SIZE:
+                _REGION_EDGES.clear()
+            hit = (weakref.ref(region), (a, b, np.full(len(a), -1, dtype=np.intp)))
+            _REGION_EDGES[id(region)] = hit
+        parts.append(hit[1])  # type: ignore[arg-type]
+    if not parts:
+        return np.zeros((0, 2)), np.zeros((0, 2)), np.zeros(0, dtype=np.intp)
+    return (
+        np.concatenate([x[0] for x in parts]),
+        np.concatenate([x[1] for x in parts]),
+        np.concatenate([x[2] for x in parts]).astype(np.intp),
+    )
+
+
+def concat(first: Rings, second: Rings) -> Rings:
+    """The rings of both (vertex indices of ``second`` shifted past ``first``'s)."""
+    if second.n_edges == 0:
+        return first
+    if first.n_edges == 0:
+        return second
+    n = first.n_edges
+    vertex = np.concatenate([first.vertex, second.vertex])
+    return Rings(
+        vertex=vertex,
+        next_index=np.concatenate([first.next_index, second.next_index + n]),
+        prev_index=np.concatenate([first.prev_index, second.prev_index + n]),
+        turn=np.concatenate([first.turn, second.turn]),
+        owner=np.concatenate([first.owner, second.owner]),
+        group_start=np.concatenate([first.group_start, second.group_start + n]),
+        group_stop=np.concatenate([first.group_stop, second.group_stop + n]),
+        group_box=np.concatenate([first.group_box, second.group_box]),
+        group_owner=np.concatenate([first.group_owner, second.group_owner]),
+        location=point_ids(vertex),
+        pinch=np.concatenate([first.pinch, second.pinch]),
+        edge_pinch=np.concatenate([first.edge_pinch, second.edge_pinch]),
+        edge_box=np.concatenate([first.edge_box, second.edge_box]),
+    )
+
+
 def build_rings(
     obstacles: Sequence[Polygon | MultiPolygon], region: Polygon | MultiPolygon | None
 ) -> Rings:
@@ -149,10 +235,13 @@ def build_rings(
         for part in getattr(obstacle, "geoms", [obstacle]):
             geoms.append(part)
             owners.append(k)
-    if region is not None:
-        for part in getattr(region, "geoms", [region]):
-            geoms.append(part)
-            owners.append(-1)
+    rings = _build(geoms, owners)
+    if region is None:
+        return rings
+    return concat(rings, _region_rings(region))
+
+
+def _build(geoms: list[Polygon], owners: list[int]) -> Rings:
     if not geoms:
         return _empty()
     rings, ring_geom = shapely.get_rings(geoms, return_index=True)
@@ -221,4 +310,5 @@ def build_rings(
         location=location,
         pinch=pinch,
         edge_pinch=edge_pinch,
+        edge_box=np.concatenate([lo, hi], axis=1),
     )

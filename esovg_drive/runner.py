@@ -43,8 +43,8 @@ EPISODE_FIELDS = (
 )  # fmt: skip
 STEP_FIELDS = (
     "episode", "step", "plan_ms", "env_step_ms", "cspace_ms", "planner_ms", "prepare_ms",
-    "filter_ms", "graph_ms", "search_ms", "validate_ms", "control_ms", "n_plans", "n_dropped",
-    "obstacles_total", "obstacles_considered", "rho_deg", "widenings", "path_found",
+    "filter_ms", "graph_ms", "search_ms", "validate_ms", "control_ms", "n_plans", "straight",
+    "n_dropped", "obstacles_total", "obstacles_considered", "rho_deg", "widenings", "path_found",
     "path_length_m", "status", "x_m", "y_m", "heading_rad", "speed_mps", "crashed", "offroad",
 )  # fmt: skip
 #: Columns that hold wall-clock timings (they differ between otherwise identical runs).
@@ -174,6 +174,7 @@ def _episode_loop(
                 "validate_ms": round(report.validate_ms, 4),
                 "control_ms": round(report.control_ms, 4),
                 "n_plans": report.n_plans,
+                "straight": bool(getattr(report, "straight", False)),
                 "n_dropped": report.n_dropped,
                 "obstacles_total": report.obstacles_total,
                 "obstacles_considered": report.obstacles_considered,

@@ -31,6 +31,7 @@ from esovg_drive.predicates import (
     dot_sign,
     dot_sign_scalar,
     orient,
+    orient_along,
 )
 from esovg_drive.rings import Rings
 
@@ -38,6 +39,8 @@ from esovg_drive.rings import Rings
 BATCH_PAIRS = 1 << 18
 #: Up to this many (segment, edge) pairs, all are tested without the bounding-box filter.
 SMALL_PAIRS = 1 << 12
+#: Absolute slack of the float filters: the error of gradual underflow.
+_FLOOR = 2.0**-1000
 
 Point = tuple[float, float]
 
@@ -276,16 +279,28 @@ def _blocking(
 ) -> tuple[NDArray[np.bool_], NDArray[np.bool_]]:
     """Per (segment m, edge e) pair: does edge e or its start vertex block segment m on its
     own, and does the edge lie along the segment (for the union test)?"""
+    blocked = np.zeros(len(m), dtype=bool)
+    collinear = np.zeros(len(m), dtype=bool)
+    # Boxes apart: no contact (exact comparisons).
+    box = rings.edge_box[e]
+    lo, hi = np.minimum(p[m], q[m]), np.maximum(p[m], q[m])
+    meet = np.flatnonzero(
+        (box[:, 0] <= hi[:, 0]) & (box[:, 2] >= lo[:, 0])
+        & (box[:, 1] <= hi[:, 1]) & (box[:, 3] >= lo[:, 1])
+    )
+    m, e = m[meet], e[meet]
     a = rings.vertex[e]
     b = rings.vertex[rings.next_index[e]]
-    o_a = orient(p[m, 0], p[m, 1], q[m, 0], q[m, 1], a[:, 0], a[:, 1])
-    o_b = orient(p[m, 0], p[m, 1], q[m, 0], q[m, 1], b[:, 0], b[:, 1])
-    blocked = np.zeros(len(m), dtype=bool)
-    collinear = (o_a == 0) & (o_b == 0)
+    pm, qm = p[m], q[m]
+    o_a = orient_along(pm, qm, a)
+    o_b = orient_along(pm, qm, b)
+    collinear[meet] = (o_a == 0) & (o_b == 0)
     # An edge strictly on one side of the segment's line cannot meet it: done.
     near = np.flatnonzero(o_a * o_b <= 0)
+    blocked_meet = np.zeros(len(m), dtype=bool)
     m, e, a, b, o_a, o_b = m[near], e[near], a[near], b[near], o_a[near], o_b[near]
-    blocked[near] = _blocking_near(p, q, m, e, a, b, o_a, o_b, rings)
+    blocked_meet[near] = _blocking_near(p, q, m, e, a, b, o_a, o_b, rings)
+    blocked[meet] = blocked_meet
     return blocked, collinear
 
 
@@ -406,21 +421,6 @@ def segments_blocked(p: FloatArray, q: FloatArray, rings: Rings) -> NDArray[np.b
     return blocked
 
 
-def tangent_at(
-    x: FloatArray, prev_pt: FloatArray, next_pt: FloatArray, frm: FloatArray, to: FloatArray
-) -> NDArray[np.bool_]:
-    """Whether the line through vertex ``x`` along ``to - frm`` has both ring neighbours on
-    one side (or on the line).
-
-    A shortest path that bends at a vertex runs along such supporting lines on both sides
-    of it, so segments that are not tangent at an intermediate path vertex can be dropped.
-    """
-    fx, fy, tx, ty = frm[:, 0], frm[:, 1], to[:, 0], to[:, 1]
-    s_prev = cross_sign(fx, fy, tx, ty, x[:, 0], x[:, 1], prev_pt[:, 0], prev_pt[:, 1])
-    s_next = cross_sign(fx, fy, tx, ty, x[:, 0], x[:, 1], next_pt[:, 0], next_pt[:, 1])
-    return s_prev * s_next >= 0
-
-
 # ---------------------------------------------------------------------------------------
 # Points
 # ---------------------------------------------------------------------------------------
@@ -448,14 +448,29 @@ class PointLocation:
         return np.bincount(self.contact_point, minlength=n_points)
 
 
-def locate_points(xy: FloatArray, rings: Rings, has_region: bool) -> PointLocation:
+def locate_points(
+    xy: FloatArray, rings: Rings, has_region: bool, own: IntArray | None = None
+) -> PointLocation:
     """Locate every point of ``xy`` against every ring (see :class:`PointLocation`).
 
     A horizontal ray to the right of the point counts its crossings with each polygon's
     edges (half-open in y), and on-boundary contacts are found among the same edges.
+    With ``own`` (the points are ring vertices of polygons ``own``), each point is
+    located against the other polygons only, and against an obstacle only when inside
+    its bounding box: ``outside_region`` is then only meaningful for obstacle vertices.
     """
     n = len(xy)
     box = rings.group_box
+    g_owner = rings.group_owner
+    owner_box = None
+    if own is not None and len(box):
+        width = int(g_owner.max(initial=-1)) + 2
+        owner_box = np.empty((width, 4))
+        owner_box[:, :2], owner_box[:, 2:] = np.inf, -np.inf
+        np.minimum.at(owner_box[:, 0], g_owner, box[:, 0])
+        np.minimum.at(owner_box[:, 1], g_owner, box[:, 1])
+        np.maximum.at(owner_box[:, 2], g_owner, box[:, 2])
+        np.maximum.at(owner_box[:, 3], g_owner, box[:, 3])
     seg_parts, grp_parts = [], []
     step = max(1, BATCH_PAIRS // max(1, len(box)))
     for s in range(0, n, step):
@@ -465,6 +480,16 @@ def locate_points(xy: FloatArray, rings: Rings, has_region: bool) -> PointLocati
             & (box[None, :, 3] >= pts[:, 1, None])
             & (box[None, :, 2] >= pts[:, 0, None])
         )
+        if own is not None and owner_box is not None:
+            mine = own[s : s + step]
+            ob = owner_box[g_owner]
+            ray &= g_owner[None, :] != mine[:, None]
+            ray &= (g_owner[None, :] == -1) | (
+                (ob[None, :, 0] <= pts[:, 0, None])
+                & (ob[None, :, 2] >= pts[:, 0, None])
+                & (ob[None, :, 1] <= pts[:, 1, None])
+                & (ob[None, :, 3] >= pts[:, 1, None])
+            )
         i, g = np.nonzero(ray)
         seg_parts.append(i + s)
         grp_parts.append(g)
@@ -514,3 +539,50 @@ def locate_points(xy: FloatArray, rings: Rings, has_region: bool) -> PointLocati
         contact_edge=e[contact].astype(np.intp),
         contact_vertex=at_a[contact],
     )
+
+
+def straight_check(
+    p: FloatArray, q: FloatArray, a: FloatArray, b: FloatArray, owner: IntArray, has_region: bool
+) -> bool | None:
+    """A float filter for the segment ``p q``: ``True`` when it is certainly free,
+    ``False`` when it certainly crosses an edge, ``None`` when undecided.
+
+    One pass over the edges ``a -> b`` (owner -1: the region's; any orientation); every
+    sign used clears Shewchuk's error bound. True: the closed segment meets no edge and
+    ``p`` is free by its crossing count, so the whole segment is free (exact). False: it
+    properly crosses an edge, so it enters a polygon or leaves the region, unless it
+    crosses exactly where a polygon touches itself (callers then lose only a shortcut).
+    """
+    d = q - p
+    e = b - a
+    with np.errstate(all="ignore"):
+        ax, ay = a[:, 0] - p[0], a[:, 1] - p[1]
+        bx, by = b[:, 0] - p[0], b[:, 1] - p[1]
+        l_a, r_a = d[0] * ay, d[1] * ax
+        l_b, r_b = d[0] * by, d[1] * bx
+        o_a, o_b = l_a - r_a, l_b - r_b
+        m_a = ERROR_BOUND * (np.abs(l_a) + np.abs(r_a)) + _FLOOR
+        m_b = ERROR_BOUND * (np.abs(l_b) + np.abs(r_b)) + _FLOOR
+        pos_a, neg_a, pos_b, neg_b = o_a > m_a, o_a < -m_a, o_b > m_b, o_b < -m_b
+        l_p, r_p = e[:, 0] * (-ay), e[:, 1] * (-ax)  # e x (p - a)
+        qx, qy = q[0] - a[:, 0], q[1] - a[:, 1]
+        l_q, r_q = e[:, 0] * qy, e[:, 1] * qx
+        o_p, o_q = l_p - r_p, l_q - r_q
+        m_p = ERROR_BOUND * (np.abs(l_p) + np.abs(r_p)) + _FLOOR
+        m_q = ERROR_BOUND * (np.abs(l_q) + np.abs(r_q)) + _FLOOR
+        pos_p, neg_p, pos_q, neg_q = o_p > m_p, o_p < -m_p, o_q > m_q, o_q < -m_q
+        if np.any(((pos_a & neg_b) | (neg_a & pos_b)) & ((pos_p & neg_q) | (neg_p & pos_q))):
+            return False
+        one_side = (pos_a & pos_b) | (neg_a & neg_b)
+        apart = (pos_p & pos_q) | (neg_p & neg_q)
+        if not np.all(one_side | apart):
+            return None
+        up = (a[:, 1] <= p[1]) & (b[:, 1] > p[1])
+        down = (b[:, 1] <= p[1]) & (a[:, 1] > p[1])
+        if np.any((up | down) & ~(pos_p | neg_p)):
+            return None
+    right = (up & pos_p) | (down & neg_p)
+    odd = np.bincount(owner[right] + 1, minlength=1) % 2 == 1
+    if np.any(odd[1:]):
+        return False  # p inside an obstacle
+    return not has_region or bool(odd[0])
