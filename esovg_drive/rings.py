@@ -168,10 +168,11 @@ _REGION_EDGES: dict[int, tuple[weakref.ref[Polygon | MultiPolygon], tuple[FloatA
 def _edge_arrays(
     geoms: Sequence[Polygon | MultiPolygon],
 ) -> tuple[FloatArray, FloatArray, IntArray]:
-    rings, geom = shapely.get_rings(np.asarray(geoms, dtype=object), return_index=True)
+    parts, part_geom = shapely.get_parts(np.asarray(geoms, dtype=object), return_index=True)
+    rings, ring_part = shapely.get_rings(parts, return_index=True)
     coords, ring = shapely.get_coordinates(rings, return_index=True)
     same = ring[1:] == ring[:-1]
-    return coords[:-1][same], coords[1:][same], geom[ring[:-1][same]]
+    return coords[:-1][same], coords[1:][same], part_geom[ring_part[ring[:-1][same]]]
 
 
 def raw_edges(

@@ -14,8 +14,16 @@ Files in ``out``:
 * ``sim_summary.csv``: the same columns, one row per configuration, steps of all seeds pooled
   (``seed`` is ``"all"``);
 * ``sim_header.json``: host, CPU, versions (gymnasium and highway-env included), settings;
-* ``sim.md``: the pooled table, the density table and the trajectory check;
+* ``sim_pairs.csv``: each ESOVG configuration against the VG one of the same world, step by
+  step (:data:`PAIR_FIELDS`): the share of steps decided by the free straight segment, and
+  the latency ratios over all steps and over the steps where both needed a graph;
+* ``sim.md``: the pooled table, the density table, the pairs and the trajectory check;
 * ``latency_vs_vehicles.png``, ``latency_cdf.png``, ``considered_vs_total.png``.
+
+Both agents take the same shortcut: when the straight segment to a target is free it is the
+shortest path, answered with no graph (``straight`` in ``steps.csv``). On such steps ESOVG
+and VG do the same work, so the ratio over all steps mostly measures how often the shortcut
+applies; the ratio over the graph steps is where the equilateral space can help.
 
 Latencies are wall-clock times of one process running one episode at a time (``workers=1``,
 the default):
@@ -73,13 +81,27 @@ FIELDS = (
     "env_step_p50_ms", "env_step_p99_ms",
     *(f"{p}_{s}_ms" for p in PHASES for s in ("p50", "mean")),
     "obstacles_total_mean", "obstacles_considered_mean", "considered_share", "widenings_mean",
+    "straight_share", "graph_steps", "plan_graph_p50_ms", "plan_graph_p99_ms",
+    "planner_graph_p50_ms",
     "plan_share_of_env_step", "plan_p99_over_p50", "same_trajectory_as_vg", "max_offset_m",
+)  # fmt: skip
+
+#: Columns of ``sim_pairs.csv``: an ESOVG configuration against VG in the same world, over
+#: the steps both episodes of a seed made (paired by episode and step index).
+PAIR_FIELDS = (
+    "config", "vg_config", "env", "vehicles", "planner", "horizon_m", "steps",
+    "esovg_straight_share", "vg_straight_share", "straight_agree",
+    "esovg_p50_ms", "vg_p50_ms", "p50_ratio", "p99_ratio",
+    "graph_steps", "esovg_graph_p50_ms", "vg_graph_p50_ms", "graph_p50_ratio",
+    "esovg_graph_p99_ms", "vg_graph_p99_ms", "graph_p99_ratio", "planner_graph_p50_ratio",
 )  # fmt: skip
 
 _STEP_FLOATS = (
     "plan_ms", "env_step_ms", *(f"{p}_ms" for p in PHASES), "obstacles_total",
-    "obstacles_considered", "widenings", "x_m", "y_m",
+    "obstacles_considered", "widenings", "n_plans", "x_m", "y_m",
 )  # fmt: skip
+#: Boolean step columns, read as 1.0 / 0.0 (NaN when a log lacks them).
+_STEP_BOOLS = ("straight",)
 
 
 @dataclass(frozen=True)
@@ -289,9 +311,11 @@ def read_steps(folder: Path) -> dict[int, list[dict[str, float]]]:
         return {}
     with path.open(newline="") as f:
         for row in csv.DictReader(f):
-            episodes[int(row["episode"])].append(
-                {k: float(row[k]) if row[k] != "" else math.nan for k in _STEP_FLOATS}
-            )
+            step = {k: float(row[k]) if row.get(k, "") != "" else math.nan for k in _STEP_FLOATS}
+            for k in _STEP_BOOLS:
+                value = row.get(k, "")
+                step[k] = 1.0 if value == "True" else 0.0 if value == "False" else math.nan
+            episodes[int(row["episode"])].append(step)
     return dict(episodes)
 
 
@@ -316,8 +340,15 @@ def _ratio(a: float, b: float) -> float:
     return a / b if b and not math.isnan(a) and not math.isnan(b) else math.nan
 
 
+def needs_graph(step: Mapping[str, float]) -> bool:
+    """Whether a step built a graph: it planned, and not every plan was the free straight
+    segment (a log without the ``straight`` column counts every planning step)."""
+    return step.get("n_plans", 1.0) > 0 and step.get("straight", 0.0) != 1.0
+
+
 def latency_stats(steps: Sequence[Mapping[str, float]]) -> dict[str, float]:
-    """Percentiles of ``plan_ms`` and ``env_step_ms``, p50 and mean of each phase, counts."""
+    """Percentiles of ``plan_ms`` and ``env_step_ms``, p50 and mean of each phase, counts,
+    the share of steps decided by the free straight segment and the latency of the others."""
     plan = [s["plan_ms"] for s in steps]
     env = [s["env_step_ms"] for s in steps]
     out: dict[str, float] = {
@@ -335,11 +366,17 @@ def latency_stats(steps: Sequence[Mapping[str, float]]) -> dict[str, float]:
         out[f"{p}_mean_ms"] = _mean(values)
     total = _mean([s["obstacles_total"] for s in steps])
     considered = _mean([s["obstacles_considered"] for s in steps])
+    graph = [s for s in steps if needs_graph(s)]
     out.update(
         obstacles_total_mean=total,
         obstacles_considered_mean=considered,
         considered_share=_ratio(considered, total),
         widenings_mean=_mean([s["widenings"] for s in steps]),
+        straight_share=_mean([s.get("straight", math.nan) for s in steps]),
+        graph_steps=len(graph),
+        plan_graph_p50_ms=_pct([s["plan_ms"] for s in graph], 50),
+        plan_graph_p99_ms=_pct([s["plan_ms"] for s in graph], 99),
+        planner_graph_p50_ms=_pct([s["planner_ms"] for s in graph], 50),
         plan_share_of_env_step=_ratio(out["plan_p50_ms"], out["env_step_p50_ms"]),
         plan_p99_over_p50=_ratio(out["plan_p99_ms"], out["plan_p50_ms"]),
     )
@@ -426,6 +463,78 @@ def check_trajectories(
     return checks
 
 
+def pair_rows(
+    configs: Sequence[SimConfig],
+    steps: Mapping[str, Mapping[int, Sequence[Mapping[str, float]]]],
+    seeds: Sequence[int],
+) -> list[dict[str, Any]]:
+    """Every ESOVG configuration against VG in the same world, step by step.
+
+    Steps are paired by episode (seed) and step index, over the steps both episodes made
+    (the same world states when the trajectories match). ``graph_steps`` are the pairs in
+    which both agents built a graph (:func:`needs_graph`); the ``graph_*`` latencies and
+    ratios are over those, ``p50_ratio``/``p99_ratio`` over all pairs. Ratios are ESOVG's
+    percentile over VG's; ``planner_graph_p50_ratio`` uses the planner phase alone (the
+    C-space and control are the same work for both).
+    """
+    vg_of = {c.pair_key: c for c in configs if c.method == "vg"}
+    rows = []
+    for c in configs:
+        vg = vg_of.get(c.pair_key)
+        if c.method == "vg" or vg is None:
+            continue
+        pairs: list[tuple[Mapping[str, float], Mapping[str, float]]] = []
+        for i in range(len(seeds)):
+            ours = steps.get(c.name, {}).get(i, [])
+            ref = steps.get(vg.name, {}).get(i, [])
+            pairs.extend(zip(ours, ref, strict=False))
+        graph = [(a, b) for a, b in pairs if needs_graph(a) and needs_graph(b)]
+
+        def pct(
+            chosen: Sequence[tuple[Mapping[str, float], Mapping[str, float]]],
+            side: int,
+            q: float,
+            key: str = "plan_ms",
+        ) -> float:
+            return _pct([pair[side][key] for pair in chosen], q)
+
+        es50, vg50 = pct(pairs, 0, 50), pct(pairs, 1, 50)
+        es_g50, vg_g50 = pct(graph, 0, 50), pct(graph, 1, 50)
+        es_g99, vg_g99 = pct(graph, 0, 99), pct(graph, 1, 99)
+        agree = [a.get("straight") == b.get("straight") for a, b in pairs]
+        rows.append(
+            _round(
+                {
+                    "config": c.name,
+                    "vg_config": vg.name,
+                    "env": c.env_name,
+                    "vehicles": c.vehicles if c.vehicles is not None else "",
+                    "planner": c.planner,
+                    "horizon_m": c.horizon_m,
+                    "steps": len(pairs),
+                    "esovg_straight_share": _mean([a.get("straight", math.nan) for a, _ in pairs]),
+                    "vg_straight_share": _mean([b.get("straight", math.nan) for _, b in pairs]),
+                    "straight_agree": _mean([float(x) for x in agree]),
+                    "esovg_p50_ms": es50,
+                    "vg_p50_ms": vg50,
+                    "p50_ratio": _ratio(es50, vg50),
+                    "p99_ratio": _ratio(pct(pairs, 0, 99), pct(pairs, 1, 99)),
+                    "graph_steps": len(graph),
+                    "esovg_graph_p50_ms": es_g50,
+                    "vg_graph_p50_ms": vg_g50,
+                    "graph_p50_ratio": _ratio(es_g50, vg_g50),
+                    "esovg_graph_p99_ms": es_g99,
+                    "vg_graph_p99_ms": vg_g99,
+                    "graph_p99_ratio": _ratio(es_g99, vg_g99),
+                    "planner_graph_p50_ratio": _ratio(
+                        pct(graph, 0, 50, "planner_ms"), pct(graph, 1, 50, "planner_ms")
+                    ),
+                }
+            )
+        )
+    return rows
+
+
 # ---------------------------------------------------------------------------------------------
 # Rows, tables and plots.
 
@@ -500,8 +609,10 @@ def markdown_tables(
     pooled: Sequence[Mapping[str, Any]],
     checks: Sequence[TrajectoryCheck],
     settings: SimSettings,
+    pairs: Sequence[Mapping[str, Any]] = (),
 ) -> str:
-    """The pooled table per configuration, the density table and the trajectory check."""
+    """The pooled table per configuration, the density table, the ESOVG-VG pairs (see
+    :func:`pair_rows`) and the trajectory check."""
     seeds = settings.seeds
     out = [
         f"Closed-loop replanning latency, seeds {seeds[0]}..{seeds[-1]}, at most "
@@ -512,15 +623,18 @@ def markdown_tables(
             else f"{settings.workers} workers (latencies measured under load). "
         )
         + "Percentiles over the steps of all seeds; times in milliseconds; `plan` is the agent's "
-        "whole step (C-space, planner, control).",
+        "whole step (C-space, planner, control). `straight` is the share of steps decided by "
+        "the free straight segment (no graph, for ESOVG and VG alike); `graph steps` are the "
+        "others that planned.",
         "",
         "**Per configuration**",
         "",
         "| config | vehicles | steps | plan p50 | p95 | p99 | max | C-space p50 / mean "
         "| filter p50 / mean | graph p50 / mean | search p50 / mean | validate p50 / mean "
-        "| considered / total | widenings | env.step p50 | plan p50 / env p50 | p99 / p50 "
+        "| considered / total | widenings | straight | graph steps | plan p50 / p99 on graph steps "
+        "| env.step p50 | plan p50 / env p50 | p99 / p50 "
         "| crashed | off-road | mean speed (m/s) | same as VG |",
-        "|---" * 21 + "|",
+        "|---" * 24 + "|",
     ]
     for r in pooled:
         phases = " | ".join(
@@ -533,11 +647,13 @@ def markdown_tables(
             f"| {_f(r['plan_p95_ms'], 3)} | {_f(r['plan_p99_ms'], 3)} | {_f(r['plan_max_ms'])} "
             f"| {phases} | {_f(r['obstacles_considered_mean'], 1)} / "
             f"{_f(r['obstacles_total_mean'], 1)} | {_f(r['widenings_mean'])} "
+            f"| {_f(r['straight_share'], 3)} | {r['graph_steps']} "
+            f"| {_f(r['plan_graph_p50_ms'], 3)} / {_f(r['plan_graph_p99_ms'], 3)} "
             f"| {_f(r['env_step_p50_ms'])} | {_f(r['plan_share_of_env_step'], 3)} "
             f"| {_f(r['plan_p99_over_p50'])} | {r['crashed']} | {r['offroad']} "
             f"| {_f(r['mean_speed_mps'])} | {same} |"
         )
-    density = density_rows(pooled, settings)
+    density = density_rows(pooled, settings, pairs)
     if density:
         out += [
             "",
@@ -545,29 +661,99 @@ def markdown_tables(
             f"rho={settings.rhos_deg[0]:g}° versus VG)**",
             "",
             "| vehicles | horizon (m) | ESOVG p50 | VG p50 | ESOVG / VG p50 | ESOVG p99 | VG p99 "
-            "| ESOVG / VG p99 | env.step p50 | ESOVG p50 / env p50 | VG p50 / env p50 |",
-            "|---" * 11 + "|",
+            "| ESOVG / VG p99 | straight | graph steps | ESOVG / VG p50 on graph steps "
+            "| env.step p50 | ESOVG p50 / env p50 | VG p50 / env p50 |",
+            "|---" * 14 + "|",
         ]
         for d in density:
             out.append(
                 f"| {d['vehicles']} | {d['horizon_m']:g} | {_f(d['esovg_p50_ms'], 3)} "
                 f"| {_f(d['vg_p50_ms'], 3)} | {_f(d['p50_ratio'], 3)} | {_f(d['esovg_p99_ms'], 3)} "
-                f"| {_f(d['vg_p99_ms'], 3)} | {_f(d['p99_ratio'], 3)} | {_f(d['env_step_p50_ms'])} "
+                f"| {_f(d['vg_p99_ms'], 3)} | {_f(d['p99_ratio'], 3)} "
+                f"| {_f(d['straight_share'], 3)} | {d['graph_steps']} "
+                f"| {_f(d['graph_p50_ratio'], 3)} | {_f(d['env_step_p50_ms'])} "
                 f"| {_f(d['esovg_share'], 3)} | {_f(d['vg_share'], 3)} |"
+            )
+    if pairs:
+        out += [
+            "",
+            "**ESOVG versus VG on the same steps** (paired by seed and step; `graph` columns: "
+            "the steps where both built a graph; ratios are ESOVG / VG; `planner` leaves out "
+            "the C-space and control, the same work for both)",
+            "",
+            "| config | steps | straight ESOVG / VG | p50 ratio, all steps | p99 ratio, all steps "
+            "| graph steps | graph p50 ESOVG / VG | graph p50 ratio | graph p99 ESOVG / VG "
+            "| graph p99 ratio | planner p50 ratio, graph steps |",
+            "|---" * 11 + "|",
+        ]
+        for p in pairs:
+            out.append(
+                f"| {p['config']} | {p['steps']} | {_f(p['esovg_straight_share'], 3)} / "
+                f"{_f(p['vg_straight_share'], 3)} | {_f(p['p50_ratio'], 3)} "
+                f"| {_f(p['p99_ratio'], 3)} | {p['graph_steps']} "
+                f"| {_f(p['esovg_graph_p50_ms'], 3)} / {_f(p['vg_graph_p50_ms'], 3)} "
+                f"| {_f(p['graph_p50_ratio'], 3)} "
+                f"| {_f(p['esovg_graph_p99_ms'], 3)} / {_f(p['vg_graph_p99_ms'], 3)} "
+                f"| {_f(p['graph_p99_ratio'], 3)} | {_f(p['planner_graph_p50_ratio'], 3)} |"
+            )
+    out += ["", trajectory_summary(checks)]
+    return "\n".join(out) + "\n"
+
+
+def terminal_summary(
+    pooled: Sequence[Mapping[str, Any]],
+    checks: Sequence[TrajectoryCheck],
+    pairs: Sequence[Mapping[str, Any]] = (),
+) -> str:
+    """A narrow summary for the terminal (the full tables are in ``sim.md``): ESOVG against
+    VG per pair of configurations, or, without VG, the latency per configuration."""
+    if pairs:
+        out = [
+            "ESOVG / VG: the agent's whole step (ms), paired by seed and step.",
+            "straight: share of steps with no graph (ESOVG / VG); graph: steps where both "
+            "built one.",
+            "",
+            "| config | steps | straight | p50 ratio | graph | graph p50 ESOVG / VG | ratio "
+            "| p99 ratio |",
+            "|---" * 8 + "|",
+        ]
+        for p in pairs:
+            out.append(
+                f"| {p['config']} | {p['steps']} | {_f(p['esovg_straight_share'])} / "
+                f"{_f(p['vg_straight_share'])} | {_f(p['p50_ratio'])} | {p['graph_steps']} "
+                f"| {_f(p['esovg_graph_p50_ms'])} / {_f(p['vg_graph_p50_ms'])} "
+                f"| {_f(p['graph_p50_ratio'])} | {_f(p['graph_p99_ratio'])} |"
+            )
+    else:
+        out = [
+            "Whole agent step (ms); straight: share of steps with no graph.",
+            "",
+            "| config | steps | plan p50 | p99 | straight | graph p50 |",
+            "|---" * 6 + "|",
+        ]
+        for r in pooled:
+            out.append(
+                f"| {r['config']} | {r['steps']} | {_f(r['plan_p50_ms'])} "
+                f"| {_f(r['plan_p99_ms'])} | {_f(r['straight_share'])} "
+                f"| {_f(r['plan_graph_p50_ms'])} |"
             )
     out += ["", trajectory_summary(checks)]
     return "\n".join(out) + "\n"
 
 
 def density_rows(
-    pooled: Sequence[Mapping[str, Any]], settings: SimSettings
+    pooled: Sequence[Mapping[str, Any]],
+    settings: SimSettings,
+    pairs: Sequence[Mapping[str, Any]] = (),
 ) -> list[dict[str, Any]]:
-    """Vehicles x horizon: ESOVG (first opening angle) and VG p50/p99 and their ratios."""
+    """Vehicles x horizon: ESOVG (first opening angle) and VG p50/p99 and their ratios, and,
+    from ``pairs`` (:func:`pair_rows`), the straight share and the ratio on graph steps."""
     if not settings.rhos_deg or not settings.vg:
         return []
     first = f"esovg-r{_fmt_num(settings.rhos_deg[0])}"
     prefix = f"{load_env_preset(settings.density_env).name}-v"
     by = {(r["env"], r["horizon_m"], r["planner"]): r for r in pooled}
+    paired = {p["config"]: p for p in pairs}
     rows = []
     for h in settings.horizons_m:
         for n in settings.vehicles:
@@ -577,6 +763,7 @@ def density_rows(
             )
             if es is None or vg is None:
                 continue
+            pair = paired.get(es["config"], {})
             rows.append(
                 {
                     "vehicles": n,
@@ -590,6 +777,9 @@ def density_rows(
                     "env_step_p50_ms": _mean([es["env_step_p50_ms"], vg["env_step_p50_ms"]]),
                     "esovg_share": es["plan_share_of_env_step"],
                     "vg_share": vg["plan_share_of_env_step"],
+                    "straight_share": es["straight_share"],
+                    "graph_steps": pair.get("graph_steps", ""),
+                    "graph_p50_ratio": pair.get("graph_p50_ratio", math.nan),
                 }
             )
     return rows
@@ -745,6 +935,7 @@ class SimReport:
 
     csv_path: Path
     summary_path: Path
+    pairs_path: Path
     table_path: Path
     header_path: Path
     plots: tuple[Path, ...]
@@ -814,11 +1005,17 @@ def run_sim(settings: SimSettings, out: Path, progress: bool = True) -> SimRepor
         seed_rows, pooled_row = config_rows(c, steps[c.name], episodes[c.name], seeds, checks)
         rows.extend(seed_rows)
         pooled.append(pooled_row)
+    pairs = pair_rows(configs, steps, seeds)
     csv_path = out / "sim.csv"
     summary_path = out / "sim_summary.csv"
-    for path, data in ((csv_path, rows), (summary_path, pooled)):
+    pairs_path = out / "sim_pairs.csv"
+    for path, data, fields in (
+        (csv_path, rows, FIELDS),
+        (summary_path, pooled, FIELDS),
+        (pairs_path, pairs, PAIR_FIELDS),
+    ):
         tmp = path.with_suffix(".csv.tmp")
-        with RowWriter(tmp, FIELDS) as writer:
+        with RowWriter(tmp, fields) as writer:
             writer.write_many(data)
         tmp.replace(path)
     mismatches = sum(1 for ch in checks if not ch.matches)
@@ -826,14 +1023,16 @@ def run_sim(settings: SimSettings, out: Path, progress: bool = True) -> SimRepor
     duration = time.perf_counter() - start
     header.update(load_average_end=_load(), duration_s=round(duration, 1))
     write_json_atomic(header_path, header)
-    table = markdown_tables(pooled, checks, settings)
-    summary = table + f"\nEpisodes failed: {failed}. Duration: {duration:.0f} s.\n"
+    footer = f"\nEpisodes failed: {failed}. Duration: {duration:.0f} s.\n"
+    table = markdown_tables(pooled, checks, settings, pairs)
     table_path = out / "sim.md"
-    write_text_atomic(table_path, summary)
+    write_text_atomic(table_path, table + footer)
+    summary = terminal_summary(pooled, checks, pairs) + footer + f"Full tables: {table_path}\n"
     plots = _plots(configs, pooled, steps, settings, out)
     return SimReport(
         csv_path=csv_path,
         summary_path=summary_path,
+        pairs_path=pairs_path,
         table_path=table_path,
         header_path=header_path,
         plots=plots,

@@ -2,8 +2,11 @@
 
 Every method runs on the same scenes in the same process: ESOVG at each opening angle,
 the full visibility graph, ESOVG with obstacle adding, and, when installed, pyvisgraph
-and extremitypathfinder. Times are medians over ``repeats`` runs of one full ``plan`` call
-(input checks included).
+and extremitypathfinder. Every method is timed the same way: ``time_s`` is the median over
+``repeats`` runs of one query from scratch on the scene, ``build_s`` and ``query_s`` the
+medians of its two parts (:data:`TIMERS` says what each contains). Before any timer starts,
+every method runs once on a throw-away scene (imports, Numba's JIT compilation of
+extremitypathfinder, first-call costs). See ``docs/benchmarks.md``.
 """
 
 from __future__ import annotations
@@ -20,7 +23,14 @@ from typing import Any
 from tqdm import tqdm
 
 from esovg_drive.bench.fields import LAYOUTS, Scene, random_field
-from esovg_drive.bench.peers import PEERS, available_peers
+from esovg_drive.bench.peers import (
+    PEER_TIMERS,
+    PEERS,
+    available_peers,
+    extremitypathfinder_numba,
+    warm_up,
+    warm_up_scene,
+)
 from esovg_drive.bench.records import (
     RowWriter,
     machine_header,
@@ -54,6 +64,19 @@ PAPER_TABLE3: dict[int, tuple[float, float]] = {
     150: (11.8671, 1.0334),
 }
 
+#: What the timers of our methods contain (one ``plan`` call, split by its own timings).
+OUR_TIMER = (
+    "plan(): build = input checks + merging + indexing (timings.prepare_s); "
+    "query = the rest (filter + graph + search + validation)"
+)
+#: What each method's timers contain: ``time_s`` = ``build_s`` + ``query_s``.
+TIMERS: dict[str, str] = {
+    "vg": OUR_TIMER,
+    "esovg": OUR_TIMER,
+    "esovg-add": OUR_TIMER,
+    **PEER_TIMERS,
+}
+
 FULL_SIZES = (15, 30, 45, 60, 75, 90, 105, 120, 150)
 QUICK_SIZES = (15, 60, 150)
 
@@ -63,6 +86,9 @@ FIELDS = (
     "method",
     "rho_deg",
     "time_s",
+    "build_s",
+    "query_s",
+    "timer",
     "length",
     "found",
     "considered",
@@ -77,6 +103,8 @@ FIELDS = (
     "validate_s",
     "length_matches_vg",
 )
+#: Our planner's phase columns (medians over the repeats, like the times).
+PHASE_COLUMNS = ("prepare_s", "filter_s", "graph_s", "search_s", "validate_s")
 
 
 @dataclass(frozen=True)
@@ -109,8 +137,14 @@ class StaticSettings:
             raise ValueError(f"peers: unknown {unknown}; choose from {sorted(PEERS)}")
 
 
+def _median(values: Sequence[float]) -> float:
+    return statistics.median(values) if values else math.nan
+
+
 def _time_plan(scene: Scene, method: str, rho: float, settings: StaticSettings) -> dict[str, Any]:
+    """``repeats`` timed ``plan`` calls; medians of the whole call, its parts and phases."""
     times: list[float] = []
+    phases: dict[str, list[float]] = defaultdict(list)
     result = None
     for _ in range(settings.repeats):
         t0 = time.perf_counter()
@@ -123,12 +157,18 @@ def _time_plan(scene: Scene, method: str, rho: float, settings: StaticSettings) 
             rho_step=settings.rho_step_deg,
         )
         times.append(time.perf_counter() - t0)
+        t = result.timings
+        for name in PHASE_COLUMNS:
+            phases[name].append(getattr(t, name))
+        phases["query_s"].append(times[-1] - t.prepare_s)
     assert result is not None
-    t = result.timings
     return {
         "method": method,
         "rho_deg": result.rho if method != "vg" else "",
-        "time_s": statistics.median(times),
+        "time_s": _median(times),
+        "build_s": _median(phases["prepare_s"]),
+        "query_s": _median(phases["query_s"]),
+        "timer": TIMERS[method],
         "length": result.length,
         "found": result.found,
         "considered": result.considered,
@@ -136,12 +176,37 @@ def _time_plan(scene: Scene, method: str, rho: float, settings: StaticSettings) 
         "widenings": result.widenings,
         "n_nodes": result.n_nodes,
         "n_edges": result.n_edges,
-        "prepare_s": t.prepare_s,
-        "filter_s": t.filter_s,
-        "graph_s": t.graph_s,
-        "search_s": t.search_s,
-        "validate_s": t.validate_s,
+        **{name: _median(phases[name]) for name in PHASE_COLUMNS},
     }
+
+
+def _time_peer(scene: Scene, name: str, settings: StaticSettings) -> dict[str, Any]:
+    """``repeats`` timed runs of one peer (each builds its graph and answers the query)."""
+    runs = [PEERS[name][1](scene) for _ in range(settings.repeats)]
+    length = runs[0].length
+    return {
+        "method": name,
+        "rho_deg": "",
+        "time_s": _median([r.time_s for r in runs]),
+        "build_s": _median([r.build_s for r in runs]),
+        "query_s": _median([r.query_s for r in runs]),
+        "timer": TIMERS[name],
+        "length": length,
+        "found": math.isfinite(length),
+        "total": scene.n_obstacles,
+    }
+
+
+def warm_up_ours(settings: StaticSettings) -> dict[str, float]:
+    """One untimed ``plan`` per method of ours on the throw-away scene of the peers' warm-up
+    (first-call costs, as the peers get); returns the seconds each took."""
+    scene = warm_up_scene()
+    seconds = {}
+    for method in ("vg", "esovg", "esovg-add"):
+        t0 = time.perf_counter()
+        plan(scene.start, scene.goal, scene.obstacles, method=method, rho=settings.rhos_deg[0])
+        seconds[method] = round(time.perf_counter() - t0, 4)
+    return seconds
 
 
 def _same_length(a: float, b: float, rel: float) -> bool:
@@ -161,18 +226,7 @@ def scene_rows(scene: Scene, settings: StaticSettings) -> list[dict[str, Any]]:
     add["rho_deg"] = settings.rhos_deg[0]
     rows.append(add)
     if scene.n_obstacles <= settings.peer_max_obstacles:
-        for name in settings.peers:
-            peer = PEERS[name][1](scene)
-            rows.append(
-                {
-                    "method": name,
-                    "rho_deg": "",
-                    "time_s": peer.time_s,
-                    "length": peer.length,
-                    "found": math.isfinite(peer.length),
-                    "total": scene.n_obstacles,
-                }
-            )
+        rows.extend(_time_peer(scene, name, settings) for name in settings.peers)
     vg_length = rows[0]["length"]
     for row in rows:
         row.update(n_obstacles=scene.n_obstacles, seed=scene.seed)
@@ -218,8 +272,9 @@ def markdown_tables(rows: Sequence[dict[str, Any]], settings: StaticSettings) ->
     sizes = sorted({int(r["n_obstacles"]) for r in rows})
     rhos = [str(r) for r in settings.rhos_deg]
     out = [
-        f"Layout {settings.layout!r}; medians over {len(settings.seeds)} seeds; all times in "
-        "milliseconds.",
+        f"Layout {settings.layout!r}; every time is the median of {settings.repeats} repeats "
+        f"of one query from scratch on a scene, then the median over {len(settings.seeds)} "
+        "seeds; all times in milliseconds.",
         "",
     ]
     out.append(
@@ -268,49 +323,90 @@ def markdown_tables(rows: Sequence[dict[str, Any]], settings: StaticSettings) ->
             f"{paper_rate} |"
         )
     methods = [("vg", ""), ("esovg", r0), ("esovg-add", r0)] + [(p, "") for p in settings.peers]
+    names = [m if not r else f"{m} {float(r):g}°" for m, r in methods]
     out.append("")
-    out.append("**All methods on the same scenes (median time)**")
+    out.append("**All methods on the same scenes (one query from scratch: build + query)**")
     out.append("")
-    out.append(
-        "| No of obstacles | "
-        + " | ".join(m if not r else f"{m} {float(r):g}°" for m, r in methods)
-        + " |"
-    )
+    out.append("| No of obstacles | " + " | ".join(names) + " |")
     out.append("|---" * (len(methods) + 1) + "|")
     for n in sizes:
         out.append(f"| {n} | " + " | ".join(_fmt_s(t.get((n, m, r))) for m, r in methods) + " |")
+    build = _median_by(rows, "build_s")
+    query = _median_by(rows, "query_s")
+    out.append("")
+    out.append(
+        "**The same times split: build / query** (build: what a further query on the same "
+        "obstacles could reuse; ours: input checks, merging, indexing; the peers: their "
+        "whole visibility graph)"
+    )
+    out.append("")
+    out.append("| No of obstacles | " + " | ".join(names) + " |")
+    out.append("|---" * (len(methods) + 1) + "|")
+    for n in sizes:
+        cells = [
+            f"{_fmt_s(build.get((n, m, r)))} / {_fmt_s(query.get((n, m, r)))}" for m, r in methods
+        ]
+        out.append(f"| {n} | " + " | ".join(cells) + " |")
+    out.append("")
+    out.append("What each timer contains:")
+    out.append("")
+    for m in dict.fromkeys(m for m, _ in methods):
+        out.append(f"- `{m}`: {TIMERS[m]}")
     return "\n".join(out) + "\n"
 
 
-def target_ratios(rows: Sequence[dict[str, Any]], settings: StaticSettings) -> list[str]:
-    """The issue's targets at the largest size, as ratios of per-seed times (median over seeds)."""
-    n = max(int(r["n_obstacles"]) for r in rows)
+_Key = tuple[str, str, str]  # (method, rho_deg, column)
+
+
+def _checks(settings: StaticSettings) -> list[tuple[_Key, _Key, str, float | None]]:
+    """The ratios reported at the largest size: (numerator, denominator, label, target), where
+    a positive target is an upper bound of the ratio and a negative one minus a lower bound."""
     r0 = str(settings.rhos_deg[0])
-    per_seed: dict[int, dict[tuple[str, str], float]] = defaultdict(dict)
+    esovg = ("esovg", r0, "time_s")
+    vg = ("vg", "", "time_s")
+    peer_target = {"pyvisgraph": 300.0, "extremitypathfinder": 100.0}
+    checks: list[tuple[_Key, _Key, str, float | None]] = [
+        (vg, esovg, "VG / ESOVG", None),
+        (esovg, vg, "ESOVG / VG (paper: 0.087, target <= 0.10)", 0.10),
+    ]
+    for peer in settings.peers:
+        whole = (peer, "", "time_s")
+        target = peer_target.get(peer)
+        label = f"{peer} / ESOVG" + (f" (target >= {target:g})" if target else "")
+        checks.append((whole, esovg, label, -target if target else None))
+        vg_target = 5.0 if peer == "pyvisgraph" else None
+        label = f"{peer} / our VG" + (f" (target >= {vg_target:g})" if vg_target else "")
+        checks.append((whole, vg, label, -vg_target if vg_target else None))
+        checks.append(
+            ((peer, "", "query_s"), esovg, f"{peer} query alone, graph prebuilt / ESOVG", None)
+        )
+    return checks
+
+
+def target_ratios(rows: Sequence[dict[str, Any]], settings: StaticSettings) -> list[str]:
+    """The issue's targets at the largest size, as ratios of per-seed times (median over seeds).
+
+    Whole times (build + query) against ESOVG's whole ``plan``; the last line per peer
+    divides its query alone (its graph built beforehand, as for many queries on one
+    unchanging map) by ESOVG's whole ``plan``, for the reader, with no target.
+    """
+    n = max(int(r["n_obstacles"]) for r in rows)
+    per_seed: dict[int, dict[_Key, float]] = defaultdict(dict)
     for r in rows:
         if int(r["n_obstacles"]) == n:
-            per_seed[int(r["seed"])][(str(r["method"]), str(r["rho_deg"]))] = float(r["time_s"])
+            for key in ("time_s", "query_s"):
+                value = r.get(key)
+                if value not in (None, ""):
+                    per_seed[int(r["seed"])][(str(r["method"]), str(r["rho_deg"]), key)] = float(
+                        value
+                    )
 
-    def ratio(num: tuple[str, str], den: tuple[str, str]) -> float | None:
-        vals = [s[num] / s[den] for s in per_seed.values() if num in s and den in s]
+    def ratio(num: _Key, den: _Key) -> float | None:
+        vals = [s[num] / s[den] for s in per_seed.values() if num in s and den in s and s[den]]
         return statistics.median(vals) if vals else None
 
     lines = [f"Ratios at {n} obstacles, median over seeds of per-scene ratios:"]
-    checks = [
-        (("vg", ""), ("esovg", r0), "VG / ESOVG", None),
-        (("esovg", r0), ("vg", ""), "ESOVG / VG (paper: 0.087, target <= 0.10)", 0.10),
-    ]
-    for peer in settings.peers:
-        checks.append(((peer, ""), ("esovg", r0), f"{peer} / ESOVG (target >= 50)", -50.0))
-        checks.append(
-            (
-                (peer, ""),
-                ("vg", ""),
-                f"{peer} / our VG (target >= 5)" if peer == "pyvisgraph" else f"{peer} / our VG",
-                -5.0 if peer == "pyvisgraph" else None,
-            )
-        )
-    for num, den, label, target in checks:
+    for num, den, label, target in _checks(settings):
         value = ratio(num, den)
         if value is None:
             continue
@@ -320,6 +416,27 @@ def target_ratios(rows: Sequence[dict[str, Any]], settings: StaticSettings) -> l
             verdict = "  ok" if ok else "  MISSED"
         lines.append(f"  {label}: {value:.3f}{verdict}")
     return lines
+
+
+def peer_notes(settings: StaticSettings) -> list[str]:
+    """How the peers ran: extremitypathfinder with or without Numba."""
+    if "extremitypathfinder" not in settings.peers:
+        return []
+    if extremitypathfinder_numba():
+        return [f"extremitypathfinder ran with Numba {_dist_version('numba')} (JIT warmed up)."]
+    return [
+        "extremitypathfinder ran WITHOUT Numba (pure Python, slower than it can be): "
+        'pip install "esovg-drive[bench]" installs extremitypathfinder[numba].'
+    ]
+
+
+def _dist_version(name: str) -> str | None:
+    from importlib import metadata
+
+    try:
+        return metadata.version(name)
+    except metadata.PackageNotFoundError:
+        return None
 
 
 def _plots(rows: Sequence[dict[str, Any]], settings: StaticSettings, out: Path) -> tuple[Path, ...]:
@@ -375,7 +492,22 @@ def run_static(settings: StaticSettings, out: Path, progress: bool = True) -> St
     """Run the benchmark, writing ``static.csv`` row by row, then the tables and plots."""
     out.mkdir(parents=True, exist_ok=True)
     header_path = out / "static_header.json"
-    write_json_atomic(header_path, machine_header(asdict(settings), extra_packages=settings.peers))
+    # Warm every method up before the first timer (imports, JIT, first calls).
+    warm_s = {**warm_up_ours(settings), **warm_up(settings.peers)}
+    extra = list(settings.peers)
+    if "extremitypathfinder" in settings.peers:
+        extra += ["numba", "networkx"]
+    header = machine_header(asdict(settings), extra_packages=extra)
+    header["timing"] = {
+        "statistic": f"per scene and method, the median of {settings.repeats} repeats of one "
+        "query from scratch: time_s of the whole timer, build_s and query_s of its two parts "
+        "(medians of parts need not add up to time_s exactly); tables: median over seeds",
+        "timers": {m: TIMERS[m] for m in ("vg", "esovg", "esovg-add", *settings.peers)},
+        "warm_up_s": warm_s,
+    }
+    if "extremitypathfinder" in settings.peers:
+        header["extremitypathfinder_numba"] = extremitypathfinder_numba()
+    write_json_atomic(header_path, header)
     csv_path = out / "static.csv"
     rows: list[dict[str, Any]] = []
     tasks = [(n, s) for n in settings.sizes for s in settings.seeds]
@@ -395,7 +527,8 @@ def run_static(settings: StaticSettings, out: Path, progress: bool = True) -> St
         if mismatches == 0
         else f"{mismatches} rows DIFFER from VG"
     )
-    summary = table + "\n" + "\n".join(ratios) + f"\nPath lengths: {agree}\n"
+    notes = "".join(f"{line}\n" for line in peer_notes(settings))
+    summary = table + "\n" + "\n".join(ratios) + f"\nPath lengths: {agree}\n" + notes
     table_path = out / "static.md"
     write_text_atomic(table_path, summary)
     plots = _plots(rows, settings, out)
