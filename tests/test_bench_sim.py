@@ -13,11 +13,15 @@ import pytest
 import esovg_drive.cli as cli
 from esovg_drive.bench.sim import (
     FIELDS,
+    PAIR_FIELDS,
     SimReport,
     SimSettings,
     check_trajectories,
     compare_trajectories,
     configurations,
+    latency_stats,
+    needs_graph,
+    pair_rows,
     read_steps,
     run_sim,
     trajectory_summary,
@@ -127,6 +131,104 @@ def test_run_sim_writes_every_file(tiny_run: tuple[SimSettings, SimReport, Path]
         assert plot.stat().st_size > 5000
         width, height = png_size(plot)
         assert 400 <= width <= 2000 and 300 <= height <= 1500
+
+
+def test_straight_steps_are_logged_and_the_same_for_esovg_and_vg(
+    tiny_run: tuple[SimSettings, SimReport, Path],
+) -> None:
+    settings, report, out = tiny_run
+    configs = configurations(settings)
+    for c in configs:
+        fields, steps = read_csv(out / "runs" / c.name / "steps.csv")
+        assert "straight" in fields
+        for s in steps:
+            assert s["straight"] in ("True", "False")
+            if s["straight"] == "True":  # decided by the free straight segment: no graph
+                assert int(s["n_plans"]) >= 1
+                assert float(s["graph_ms"]) == 0.0 and float(s["search_ms"]) == 0.0
+    _, pooled = read_csv(report.summary_path)
+    by = {r["config"]: r for r in pooled}
+    for r in pooled:
+        share = float(r["straight_share"])
+        assert 0.0 <= share <= 1.0
+        graph_steps = int(r["graph_steps"])
+        assert 0 <= graph_steps <= int(r["steps"])
+        # a step took the shortcut, built a graph, or made no plan (no free target)
+        assert graph_steps <= round((1.0 - share) * int(r["steps"]))
+        if graph_steps == 0:
+            assert r["plan_graph_p50_ms"] == "nan"
+    # VG takes the same shortcut: on the open highway it decides steps too.
+    assert any(float(by[c.name]["straight_share"]) > 0 for c in configs if c.method == "vg")
+    # Same trajectories, so the same steps are decided by the straight segment.
+    steps = {c.name: read_steps(out / "runs" / c.name) for c in configs}
+    vg_of = {c.pair_key: c for c in configs if c.method == "vg"}
+    for c in configs:
+        if c.method != "vg":
+            vg = vg_of[c.pair_key]
+            assert by[c.name]["straight_share"] == by[vg.name]["straight_share"]
+            ours = [s["straight"] for s in steps[c.name][0]]
+            assert ours == [s["straight"] for s in steps[vg.name][0]]
+
+
+def test_pairs_file_compares_esovg_with_vg(tiny_run: tuple[SimSettings, SimReport, Path]) -> None:
+    settings, report, _ = tiny_run
+    fields, pairs = read_csv(report.pairs_path)
+    assert tuple(fields) == PAIR_FIELDS
+    esovg = [c for c in configurations(settings) if c.method != "vg"]
+    assert [p["config"] for p in pairs] == [c.name for c in esovg]
+    for p in pairs:
+        assert p["vg_config"].endswith("--vg--h60")
+        assert int(p["steps"]) == settings.max_steps * settings.n_seeds
+        assert float(p["straight_agree"]) == 1.0
+        assert p["esovg_straight_share"] == p["vg_straight_share"]
+        assert 0 <= int(p["graph_steps"]) <= int(p["steps"])
+        for key in ("p50_ratio", "p99_ratio"):
+            assert float(p[key]) > 0
+    table = report.table_path.read_text()
+    assert "ESOVG versus VG on the same steps" in table and "graph steps" in table
+    # The terminal summary stays narrow; the wide per-configuration table is in sim.md.
+    assert max(len(line) for line in report.summary.splitlines()) <= 120
+    assert "Full tables:" in report.summary
+
+
+def _step(plan_ms: float, straight: float, n_plans: float = 1.0) -> dict[str, float]:
+    step = {k: 0.0 for k in ("env_step_ms", "obstacles_total", "obstacles_considered")}
+    step.update(widenings=0.0, x_m=0.0, y_m=0.0, plan_ms=plan_ms, planner_ms=plan_ms / 2)
+    step.update({f"{p}_ms": 0.0 for p in ("cspace", "prepare", "filter", "graph", "search")})
+    step.update(validate_ms=0.0, control_ms=0.0, straight=straight, n_plans=n_plans)
+    return step
+
+
+def test_pair_rows_pair_steps_and_keep_graph_steps_apart() -> None:
+    settings = SimSettings(**TINY)
+    configs = [c for c in configurations(settings) if c.env_name == "highway-v5"]
+    es, vg = (next(c for c in configs if c.method == m) for m in ("esovg", "vg"))
+    # Steps 0-1 straight for both (same cost), step 2 a graph for both (ESOVG twice as
+    # fast), step 3 a graph for ESOVG only, step 4 no plan at all (no free target).
+    es_steps = [_step(1.0, 1), _step(1.0, 1), _step(5.0, 0), _step(6.0, 0), _step(1.0, 0, 0)]
+    vg_steps = [_step(1.0, 1), _step(1.0, 1), _step(10.0, 0), _step(1.0, 1), _step(1.0, 0, 0)]
+    [row] = pair_rows(configs, {es.name: {0: es_steps}, vg.name: {0: vg_steps}}, (0,))
+    assert row["config"] == es.name and row["vg_config"] == vg.name
+    assert row["steps"] == 5 and row["graph_steps"] == 1
+    assert row["esovg_straight_share"] == pytest.approx(0.4)
+    assert row["vg_straight_share"] == pytest.approx(0.6)
+    assert row["straight_agree"] == pytest.approx(0.8)
+    assert (row["esovg_graph_p50_ms"], row["vg_graph_p50_ms"]) == (5.0, 10.0)
+    assert row["graph_p50_ratio"] == pytest.approx(0.5)
+    assert row["planner_graph_p50_ratio"] == pytest.approx(0.5)
+    assert row["p50_ratio"] == pytest.approx(1.0)
+    stats = latency_stats(es_steps)
+    assert stats["straight_share"] == pytest.approx(0.4) and stats["graph_steps"] == 2
+    assert stats["plan_graph_p50_ms"] == pytest.approx(5.5)
+    assert [needs_graph(s) for s in es_steps] == [False, False, True, True, False]
+
+
+def test_read_steps_of_a_log_without_the_straight_column(tmp_path: Path) -> None:
+    # Logs written before the column existed: every planning step counts as a graph step.
+    (tmp_path / "steps.csv").write_text("episode,step,plan_ms,n_plans\n0,0,1.5,1\n")
+    [step] = read_steps(tmp_path)[0]
+    assert step["plan_ms"] == 1.5 and needs_graph(step)
+    assert step["straight"] != step["straight"]  # NaN
 
 
 def test_trajectory_check_runs_and_matches(tiny_run: tuple[SimSettings, SimReport, Path]) -> None:

@@ -9,9 +9,17 @@ from pathlib import Path
 import pytest
 
 from esovg_drive.bench.fields import random_field
-from esovg_drive.bench.peers import available_peers
-from esovg_drive.bench.static import FIELDS, StaticSettings, run_static
+from esovg_drive.bench.peers import (
+    PEERS,
+    PeerResult,
+    available_peers,
+    extremitypathfinder_numba,
+    warm_up,
+    warm_up_scene,
+)
+from esovg_drive.bench.static import FIELDS, TIMERS, StaticSettings, run_static
 from esovg_drive.cli import main
+from esovg_drive.planner import plan
 
 
 def test_random_field_is_deterministic_and_disjoint() -> None:
@@ -38,11 +46,27 @@ def test_run_static_writes_every_file(tmp_path: Path) -> None:
     assert len(rows) == per_scene * len(settings.sizes) * len(settings.seeds)
     assert all(r["length_matches_vg"] == "True" for r in rows)
     assert report.mismatches == 0
+    for r in rows:  # every row says what its timer holds; the whole is build + query
+        assert r["timer"] == TIMERS[r["method"]]
+        build, query, whole = (float(r[k]) for k in ("build_s", "query_s", "time_s"))
+        assert build >= 0 and query >= 0
+        assert build + query == pytest.approx(whole, rel=1e-9, abs=1e-12)  # one repeat
     header = json.loads(report.header_path.read_text())
-    for key in ("host", "cpu", "python", "numpy", "shapely", "geos", "settings"):
+    for key in ("host", "cpu", "python", "numpy", "shapely", "geos", "settings", "timing"):
         assert key in header
+    timing = header["timing"]
+    assert "median of 1 repeats" in timing["statistic"]
+    methods_run = {"vg", "esovg", "esovg-add", *settings.peers}
+    assert set(timing["timers"]) == methods_run == set(timing["warm_up_s"])
+    if "extremitypathfinder" in settings.peers:
+        assert {"extremitypathfinder", "numba", "networkx"} <= set(header["packages"])
+        assert header["extremitypathfinder_numba"] is extremitypathfinder_numba()
+    if "pyvisgraph" in settings.peers:
+        assert header["packages"]["pyvisgraph"]
     table = report.table_path.read_text()
     assert "Table 2" in table and "Table 3" in table and "Improvement rate" in table
+    assert "median of 1 repeats" in table and "build / query" in table
+    assert "What each timer contains" in table
     for plot in report.plots:
         assert plot.stat().st_size > 1000
         assert plot.read_bytes()[:8] == b"\x89PNG\r\n\x1a\n"
@@ -50,9 +74,34 @@ def test_run_static_writes_every_file(tmp_path: Path) -> None:
 
 @pytest.mark.skipif(not available_peers(), reason="the [bench] extra is not installed")
 def test_peers_agree_with_us_on_small_fields(tmp_path: Path) -> None:
-    settings = StaticSettings(sizes=(12,), seeds=(0, 1, 2), rhos_deg=(20.0,), repeats=1)
+    settings = StaticSettings(sizes=(12,), seeds=(0, 1, 2), rhos_deg=(20.0,), repeats=2)
     report = run_static(settings, tmp_path, progress=False)
     assert report.mismatches == 0
+    with report.csv_path.open() as f:
+        rows = list(csv.DictReader(f))
+    # Peers and ours: the same number of repeats, the same statistic, stated once.
+    assert len(rows) == (3 + len(settings.peers)) * 3
+    assert (
+        "median of 2 repeats" in json.loads(report.header_path.read_text())["timing"]["statistic"]
+    )
+    if "extremitypathfinder" in settings.peers:
+        numba = "with Numba" if extremitypathfinder_numba() else "WITHOUT Numba"
+        assert numba in report.summary
+
+
+@pytest.mark.skipif(not available_peers(), reason="the [bench] extra is not installed")
+def test_peers_split_build_and_query_on_the_warm_up_scene() -> None:
+    scene = warm_up_scene()
+    expected = plan(scene.start, scene.goal, scene.obstacles, method="vg").length
+    assert expected > 100.0  # the straight route is blocked: a real graph search
+    seconds = warm_up(available_peers())
+    assert set(seconds) == set(available_peers())
+    for name in available_peers():
+        result = PEERS[name][1](scene)
+        assert isinstance(result, PeerResult)
+        assert result.build_s >= 0 and result.query_s >= 0
+        assert result.time_s == result.build_s + result.query_s
+        assert result.length == pytest.approx(expected, rel=1e-6)
 
 
 def test_cli_bench_static(tmp_path: Path, capsys: pytest.CaptureFixture[str]) -> None:
