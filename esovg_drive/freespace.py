@@ -67,6 +67,9 @@ class FreeSpace:
     region: Polygon | MultiPolygon | None
     _rings: Rings | None = field(default=None, init=False)
     _vertex_location: PointLocation | None = field(default=None, init=False)
+    _located: NDArray[np.bool_] | None = field(default=None, init=False)
+    _outside: NDArray[np.bool_] = field(default_factory=lambda: np.zeros(0, bool), init=False)
+    _parts: list[PointLocation] = field(default_factory=list, init=False)
     _covered: dict[tuple[int, tuple[int, ...]], bool] = field(default_factory=dict, init=False)
 
     @property
@@ -118,13 +121,41 @@ class FreeSpace:
         point = (float(x[0]), float(x[1]))
         return covers_neighbourhood(_cones(self.rings, point, edges, is_vertex))
 
-    @property
-    def vertex_location(self) -> PointLocation:
-        """Every ring vertex located against the other polygons (computed once)."""
-        if self._vertex_location is None:
+    def vertex_location(self, on: NDArray[np.bool_]) -> PointLocation:
+        """The ring vertices of the polygons ``on`` (per owner, region last) located
+        against the other polygons; located once per polygon, as polygons are asked for."""
+        if self._located is None:
+            self._located = np.zeros(self.n_obstacles + 1, dtype=bool)
+            self._outside = np.zeros(self.rings.n_edges, dtype=bool)
+        todo = on & ~self._located
+        if todo.any():
             rings = self.rings
-            self._vertex_location = locate_points(
-                rings.vertex, rings, self.region is not None, own=rings.owner
+            verts = np.flatnonzero(todo[rings.owner])
+            loc = locate_points(
+                rings.vertex[verts], rings, self.region is not None, own=rings.owner[verts]
+            )
+            self._outside[verts] = loc.outside_region
+            self._parts.append(
+                PointLocation(
+                    inside_point=verts[loc.inside_point],
+                    inside_owner=loc.inside_owner,
+                    outside_region=self._outside,
+                    contact_point=verts[loc.contact_point],
+                    contact_edge=loc.contact_edge,
+                    contact_vertex=loc.contact_vertex,
+                )
+            )
+            self._located |= todo
+            self._vertex_location = None
+        if self._vertex_location is None:
+            parts = self._parts
+            self._vertex_location = PointLocation(
+                inside_point=np.concatenate([x.inside_point for x in parts]),
+                inside_owner=np.concatenate([x.inside_owner for x in parts]),
+                outside_region=self._outside,
+                contact_point=np.concatenate([x.contact_point for x in parts]),
+                contact_edge=np.concatenate([x.contact_edge for x in parts]),
+                contact_vertex=np.concatenate([x.contact_vertex for x in parts]),
             )
         return self._vertex_location
 
@@ -135,8 +166,8 @@ class FreeSpace:
         region: whether it is forbidden, and whether anything but its own corner touches it
         (another polygon's boundary, or its own polygon elsewhere on its rings).
         """
-        rings, loc = self.rings, self.vertex_location
         on = self._on(mask)
+        rings, loc = self.rings, self.vertex_location(on)
         forbidden = loc.outside_region & (rings.owner >= 0)
         forbidden[loc.inside_point[on[loc.inside_owner]]] = True
         contact_on = on[rings.owner[loc.contact_edge]]
@@ -171,21 +202,20 @@ class FreeSpace:
         self, path: FloatArray, mask: NDArray[np.bool_], first_only: bool
     ) -> IntArray:
         """Obstacles outside ``mask`` that the polyline ``path`` (planned over ``mask``,
-        ends free) runs into: through a vertex of the path or along a segment."""
+        ends free) runs into: at a vertex of the path or along a segment."""
         rings = self.rings
         found: list[int] = []
         vertices = path[1:-1]
         if len(vertices):
-            idx = _vertex_indices(rings, vertices)
-            forbidden, _ = self.vertex_state(None)
-            for e in idx[forbidden[idx]].tolist():
-                loc = self.vertex_location
-                owners = loc.inside_owner[loc.inside_point == e].tolist()
-                sel = loc.contact_point == e
-                owners += rings.owner[loc.contact_edge[sel]].tolist()
-                found += [k for k in owners if k >= 0 and not mask[k]]
-                if first_only and found:
-                    return np.asarray(found[:1], dtype=np.intp)
+            loc = locate_points(vertices, rings, self.region is not None)
+            found += [k for k in loc.inside_owner.tolist() if not mask[k]]
+            counts = loc.n_contacts(len(vertices))
+            for k in np.flatnonzero(counts > 1).tolist():
+                if self._covers(loc, k, vertices[k], None):
+                    owners = rings.owner[loc.contact_edge[loc.contact_point == k]].tolist()
+                    found += [o for o in owners if o >= 0 and not mask[o]]
+            if first_only and found:
+                return np.asarray(found[:1], dtype=np.intp)
         # Segments: free among ``mask`` already, so every blocking pair (a single polygon's,
         # or two edges covering both sides) names an obstacle outside it.
         keep = np.any(path[1:] != path[:-1], axis=1)
@@ -193,11 +223,3 @@ class FreeSpace:
         owners = rings.owner[edge]
         found += [k for k in np.unique(owners).tolist() if k >= 0 and not mask[k]]
         return np.unique(np.asarray(found, dtype=np.intp))
-
-
-def _vertex_indices(rings: Rings, xy: FloatArray) -> IntArray:
-    """For points that are ring vertices, one ring vertex index each."""
-    out = np.empty(len(xy), dtype=np.intp)
-    for k, p in enumerate(xy):
-        out[k] = int(np.flatnonzero(np.all(rings.vertex == p, axis=1))[0])
-    return out

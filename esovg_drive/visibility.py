@@ -283,10 +283,10 @@ def _blocking(
     collinear = np.zeros(len(m), dtype=bool)
     # Boxes apart: no contact (exact comparisons).
     box = rings.edge_box[e]
-    lo, hi = np.minimum(p[m], q[m]), np.maximum(p[m], q[m])
+    seg_box = np.concatenate([np.minimum(p, q), np.maximum(p, q)], axis=1)[m]
     meet = np.flatnonzero(
-        (box[:, 0] <= hi[:, 0]) & (box[:, 2] >= lo[:, 0])
-        & (box[:, 1] <= hi[:, 1]) & (box[:, 3] >= lo[:, 1])
+        (box[:, 0] <= seg_box[:, 2]) & (box[:, 2] >= seg_box[:, 0])
+        & (box[:, 1] <= seg_box[:, 3]) & (box[:, 3] >= seg_box[:, 1])
     )
     m, e = m[meet], e[meet]
     a = rings.vertex[e]
