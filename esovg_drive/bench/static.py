@@ -364,19 +364,29 @@ def _checks(settings: StaticSettings) -> list[tuple[_Key, _Key, str, float | Non
     r0 = str(settings.rhos_deg[0])
     esovg = ("esovg", r0, "time_s")
     vg = ("vg", "", "time_s")
-    peer_target = {"pyvisgraph": 300.0, "extremitypathfinder": 100.0}
+    # Issue 12's targets at 150 obstacles, by layout (no targets for other layouts).
+    if settings.layout == "walls":
+        esovg_vg, vg_target = 0.30, {}
+        peer_target = {"pyvisgraph": 50.0, "extremitypathfinder": 50.0}
+    elif settings.layout == "uniform":
+        esovg_vg = 0.05
+        peer_target = {"pyvisgraph": 300.0, "extremitypathfinder": 100.0}
+        vg_target = {"pyvisgraph": 20.0}
+    else:
+        esovg_vg, peer_target, vg_target = None, {}, {}  # type: ignore[assignment]
+    label = "ESOVG / VG (paper: 0.087" + (f", target <= {esovg_vg:g})" if esovg_vg else ")")
     checks: list[tuple[_Key, _Key, str, float | None]] = [
         (vg, esovg, "VG / ESOVG", None),
-        (esovg, vg, "ESOVG / VG (paper: 0.087, target <= 0.10)", 0.10),
+        (esovg, vg, label, esovg_vg),
     ]
     for peer in settings.peers:
         whole = (peer, "", "time_s")
         target = peer_target.get(peer)
         label = f"{peer} / ESOVG" + (f" (target >= {target:g})" if target else "")
         checks.append((whole, esovg, label, -target if target else None))
-        vg_target = 5.0 if peer == "pyvisgraph" else None
-        label = f"{peer} / our VG" + (f" (target >= {vg_target:g})" if vg_target else "")
-        checks.append((whole, vg, label, -vg_target if vg_target else None))
+        v_target = vg_target.get(peer)
+        label = f"{peer} / our VG" + (f" (target >= {v_target:g})" if v_target else "")
+        checks.append((whole, vg, label, -v_target if v_target else None))
         checks.append(
             ((peer, "", "query_s"), esovg, f"{peer} query alone, graph prebuilt / ESOVG", None)
         )
