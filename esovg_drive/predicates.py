@@ -47,56 +47,32 @@ def _exact_sign(coords: tuple[float, ...], dot: bool) -> int:
     return (value > 0) - (value < 0)
 
 
-def _two_product_sign(
-    ax: FloatArray,
-    ay: FloatArray,
-    bx: FloatArray,
-    by: FloatArray,
-    cx: FloatArray,
-    cy: FloatArray,
-    dx: FloatArray,
-    dy: FloatArray,
-    dot: bool,
-) -> SignArray:
+def _signs(coords: tuple[FloatArray, ...], dot: bool) -> SignArray:
+    """Exact sign of ``u1 w_y - v1 w_x`` (cross) or ``u1 w_x + v1 w_y`` (dot), where
+    ``(u1, v1) = b - a`` and ``(w_x, w_y) = d - c``, for ``coords = (ax, ay, ..., dy)``."""
+    ax, ay, bx, by, cx, cy, dx, dy = np.broadcast_arrays(
+        *(np.asarray(v, dtype=np.float64) for v in coords)
+    )
     with np.errstate(all="ignore"):
-        return _filtered_sign(ax, ay, bx, by, cx, cy, dx, dy, dot)
-
-
-def _filtered_sign(
-    ax: FloatArray,
-    ay: FloatArray,
-    bx: FloatArray,
-    by: FloatArray,
-    cx: FloatArray,
-    cy: FloatArray,
-    dx: FloatArray,
-    dy: FloatArray,
-    dot: bool,
-) -> SignArray:
-    u1, v1 = bx - ax, by - ay
-    if dot:  # det = left - right = u1 (dx - cx) + v1 (dy - cy)
-        left, right = u1 * (dx - cx), -(v1 * (dy - cy))
-    else:
-        left, right = u1 * (dy - cy), v1 * (dx - cx)
-    det = left - right
-    bound = np.abs(left)
-    bound += np.abs(right)
-    bound *= ERROR_BOUND
-    bound += _ABS_FLOOR
-    sign = (det > 0).view(np.int8) - (det < 0).view(np.int8)
-    unsure = ~(np.abs(det) > bound)  # also catches inf and nan
+        u1, v1, w_x, w_y = bx - ax, by - ay, dx - cx, dy - cy
+        if dot:
+            left, right = u1 * w_x, -(v1 * w_y)
+        else:
+            left, right = u1 * w_y, v1 * w_x
+        det = left - right
+        bound = np.abs(left)
+        bound += np.abs(right)
+        bound *= ERROR_BOUND
+        bound += _ABS_FLOOR
+        sign = (det > 0).view(np.int8) - (det < 0).view(np.int8)
+        unsure = ~(np.abs(det) > bound)  # also catches inf and nan
     if not unsure.any():
         return sign
     k = np.flatnonzero(unsure)
     # A zero difference makes its product exactly zero; the other product's sign is then
     # the product of two exact difference signs.
-    du1, dv1 = np.sign(u1[k]), np.sign(v1[k])
-    if dot:
-        du2, dv2 = np.sign(dx[k] - cx[k]), np.sign(dy[k] - cy[k])
-        left_s, right_s = du1 * du2, -(dv1 * dv2)
-    else:
-        du2, dv2 = np.sign(dy[k] - cy[k]), np.sign(dx[k] - cx[k])
-        left_s, right_s = du1 * du2, dv1 * dv2
+    su, sv, sx, sy = (np.sign(v[k]) for v in (u1, v1, w_x, w_y))
+    left_s, right_s = (su * sx, -(sv * sy)) if dot else (su * sy, sv * sx)
     left_zero, right_zero = left_s == 0, right_s == 0
     resolved = left_zero | right_zero
     sign[k[resolved]] = np.where(left_zero, -right_s, left_s)[resolved].astype(np.int8)
@@ -108,8 +84,8 @@ def _filtered_sign(
         resolved |= same
     rest = k[~resolved]
     if len(rest):
-        cols = [ax, ay, bx, by, cx, cy, dx, dy]
-        rows = zip(*(np.asarray(c)[rest].tolist() for c in cols), strict=True)
+        cols = (ax, ay, bx, by, cx, cy, dx, dy)
+        rows = zip(*(c[rest].tolist() for c in cols), strict=True)
         sign[rest] = [_exact_sign(row, dot) for row in rows]
     return sign
 
@@ -132,9 +108,7 @@ def cross_sign(
     >>> int(cross_sign(z, z, z + 1, z, z, z, z + 0.1, z + 1e-300)[0])
     1
     """
-    arrays = np.broadcast_arrays(*(np.asarray(v, dtype=np.float64) for v in (
-        ax, ay, bx, by, cx, cy, dx, dy)))
-    return _two_product_sign(*arrays, dot=False)
+    return _signs((ax, ay, bx, by, cx, cy, dx, dy), dot=False)
 
 
 def dot_sign(
@@ -148,9 +122,7 @@ def dot_sign(
     dy: FloatArray,
 ) -> SignArray:
     """Exact sign of the dot product ``(b - a) . (d - c)``, element-wise, as int8."""
-    arrays = np.broadcast_arrays(*(np.asarray(v, dtype=np.float64) for v in (
-        ax, ay, bx, by, cx, cy, dx, dy)))
-    return _two_product_sign(*arrays, dot=True)
+    return _signs((ax, ay, bx, by, cx, cy, dx, dy), dot=True)
 
 
 def orient(
