@@ -202,24 +202,34 @@ class FreeSpace:
         self, path: FloatArray, mask: NDArray[np.bool_], first_only: bool
     ) -> IntArray:
         """Obstacles outside ``mask`` that the polyline ``path`` (planned over ``mask``,
-        ends free) runs into: at a vertex of the path or along a segment."""
+        ends free) runs into: at a vertex of the path or along a segment.
+
+        The path is free among ``mask`` and the region already, so only the other
+        obstacles are tested, and all rings only where a union with them could close it
+        (a path vertex on one of their boundaries, a segment along one of their edges).
+        """
         rings = self.rings
+        other = rings.select(~mask, region=False)
+        if other.n_edges == 0:
+            return np.zeros(0, dtype=np.intp)
         found: list[int] = []
         vertices = path[1:-1]
         if len(vertices):
-            loc = locate_points(vertices, rings, self.region is not None)
-            found += [k for k in loc.inside_owner.tolist() if not mask[k]]
-            counts = loc.n_contacts(len(vertices))
-            for k in np.flatnonzero(counts > 1).tolist():
-                if self._covers(loc, k, vertices[k], None):
-                    owners = rings.owner[loc.contact_edge[loc.contact_point == k]].tolist()
+            loc = locate_points(vertices, other, has_region=False)
+            found += loc.inside_owner.tolist()
+            for k in np.unique(loc.contact_point).tolist():
+                full = locate_points(vertices[k : k + 1], rings, self.region is not None)
+                if full.n_contacts(1)[0] > 1 and self._covers(full, 0, vertices[k], None):
+                    owners = rings.owner[full.contact_edge].tolist()
                     found += [o for o in owners if o >= 0 and not mask[o]]
             if first_only and found:
                 return np.asarray(found[:1], dtype=np.intp)
-        # Segments: free among ``mask`` already, so every blocking pair (a single polygon's,
-        # or two edges covering both sides) names an obstacle outside it.
         keep = np.any(path[1:] != path[:-1], axis=1)
-        _, edge, _ = blocking_pairs(path[:-1][keep], path[1:][keep], rings)
-        owners = rings.owner[edge]
-        found += [k for k in np.unique(owners).tolist() if k >= 0 and not mask[k]]
+        p, q = path[:-1][keep], path[1:][keep]
+        seg, edge, along = blocking_pairs(p, q, other)
+        found += other.owner[edge].tolist()
+        again = np.flatnonzero(along & ~np.isin(np.arange(len(p)), seg))
+        if len(again):
+            _, edge, _ = blocking_pairs(p[again], q[again], rings)
+            found += [k for k in rings.owner[edge].tolist() if k >= 0 and not mask[k]]
         return np.unique(np.asarray(found, dtype=np.intp))

@@ -134,8 +134,17 @@ def _self_touching(
         v = coords[idx]
         a, b = coords[idx], coords[nxt[idx]]
         lo, hi = np.minimum(a, b), np.maximum(a, b)
-        inside_box = np.all((v[:, None] >= lo[None]) & (v[:, None] <= hi[None]), axis=2)
-        vi, ei = np.nonzero(inside_box)
+        # Vertices against edges whose boxes hold them, sorted by x to bound the pairs.
+        order = np.argsort(lo[:, 0], kind="stable")
+        first = np.searchsorted(lo[order, 0], v[:, 0], side="right")
+        reach = np.maximum.accumulate(hi[order, 0])
+        start = np.searchsorted(reach, v[:, 0], side="left")
+        sizes = np.maximum(first - start, 0)
+        vi = np.repeat(np.arange(len(v)), sizes)
+        ei = order[np.repeat(start, sizes) + np.arange(int(sizes.sum()))
+                   - np.repeat(np.cumsum(sizes) - sizes, sizes)]
+        inside = np.all((v[vi] >= lo[ei]) & (v[vi] <= hi[ei]), axis=1)
+        vi, ei = vi[inside], ei[inside]
         not_end = np.any(v[vi] != a[ei], axis=1) & np.any(v[vi] != b[ei], axis=1)
         vi, ei = vi[not_end], ei[not_end]
         on = orient(a[ei, 0], a[ei, 1], b[ei, 0], b[ei, 1], v[vi, 0], v[vi, 1]) == 0
