@@ -15,16 +15,11 @@ import numpy as np
 from numpy.typing import NDArray
 from shapely.geometry import MultiPolygon, Polygon
 
+from esovg_drive.cones import Cone, covers_neighbourhood, local_cones
 from esovg_drive.geometry import FloatArray, IntArray
+from esovg_drive.location import PointLocation, locate_points
 from esovg_drive.rings import Rings, build_rings, raw_edges
-from esovg_drive.visibility import (
-    PointLocation,
-    blocking_pairs,
-    covers_neighbourhood,
-    local_cones,
-    locate_points,
-    straight_check,
-)
+from esovg_drive.visibility import blocking_pairs, straight_check
 
 
 class Place(Enum):
@@ -46,9 +41,13 @@ class Nodes:
     nothing else touching it)."""
 
 
-def _cones(rings: Rings, x: tuple[float, float], edges: IntArray, is_vertex: NDArray[np.bool_]):
+def _cones(
+    rings: Rings, x: tuple[float, float], edges: IntArray, is_vertex: NDArray[np.bool_]
+) -> list[tuple[int, Cone]]:
+    """The cones at ``x`` of the contacts ``edges`` (ring vertices where ``is_vertex``,
+    else edges with ``x`` inside), each with its polygon."""
     vx = rings.vertex
-    cones = []
+    cones: list[tuple[int, Cone]] = []
     for f, at in zip(edges.tolist(), is_vertex.tolist(), strict=True):
         out = (float(vx[rings.next_index[f], 0]), float(vx[rings.next_index[f], 1]))
         if at:

@@ -1,4 +1,4 @@
-"""Exact segment and point tests against the forbidden set, vectorised with numpy.
+"""Exact segment tests against the forbidden set, vectorised with numpy.
 
 The forbidden set is the interior of the union of the closed obstacles and of the closed
 complement of the region. A segment ``p q`` whose endpoints are not forbidden is
@@ -17,22 +17,13 @@ contacts the open segment meets no boundary, so these tests decide it.
 
 from __future__ import annotations
 
-import functools
-from dataclasses import dataclass
-
 import numpy as np
 from numpy.typing import NDArray
 
+from esovg_drive.cones import as_point, forbids, local_cones
 from esovg_drive.geometry import FloatArray, IntArray
-from esovg_drive.predicates import (
-    ERROR_BOUND,
-    cross_sign,
-    cross_sign_scalar,
-    dot_sign,
-    dot_sign_scalar,
-    orient,
-    orient_along,
-)
+from esovg_drive.location import expand_groups
+from esovg_drive.predicates import ERROR_BOUND, cross_sign, dot_sign, orient, orient_along
 from esovg_drive.rings import Rings
 
 #: Candidate (segment, edge) pairs evaluated per numpy batch; bounds peak memory.
@@ -43,120 +34,6 @@ SMALL_PAIRS = 1 << 12
 _FLOOR = 2.0**-1000
 
 Point = tuple[float, float]
-
-
-def _pt(xy: FloatArray) -> Point:
-    return (float(xy[0]), float(xy[1]))
-
-
-# ---------------------------------------------------------------------------------------
-# Local cones at a point. A direction is a pair (frm, to) of input points: to - frm.
-# ---------------------------------------------------------------------------------------
-
-Direction = tuple[Point, Point]
-
-
-def _cross(d1: Direction, d2: Direction) -> int:
-    return cross_sign_scalar(d1[0], d1[1], d2[0], d2[1])
-
-
-def _half(ref: Direction, d: Direction) -> int:
-    """0 when ``d`` lies at an angle in [0, pi) counter-clockwise from ``ref``, else 1."""
-    c = _cross(ref, d)
-    if c:
-        return 0 if c > 0 else 1
-    return 0 if dot_sign_scalar(ref[0], ref[1], d[0], d[1]) > 0 else 1
-
-
-def _compare(ref: Direction, d1: Direction, d2: Direction) -> int:
-    """Sign of (angle of ``d1``) - (angle of ``d2``), counter-clockwise from ``ref``."""
-    h1, h2 = _half(ref, d1), _half(ref, d2)
-    if h1 != h2:
-        return h1 - h2
-    return -_cross(d1, d2)
-
-
-Cone = tuple[Direction, Direction]
-
-
-def forbids(u: Direction, cones: list[Cone]) -> bool:
-    """Whether ``u`` points into the interior of the polygon whose boundary features at a
-    point are ``cones`` (each ``(out, back)``: the interior lies counter-clockwise from
-    ``out`` to ``back``).
-
-    The features' sides cut the directions round the point into sectors that are in and
-    out of the polygon by turns; the first side met turning clockwise from ``u`` decides
-    (entering at an ``out``, leaving at a ``back``). This holds for one polygon whatever
-    touches at the point: a corner, a hole or another part touching it, or the region's
-    outline (whose interior is the outside). Along a side is on the boundary: not inside.
-    """
-    sides = [(d, True) for d, _ in cones] + [(d, False) for _, d in cones]
-    best: tuple[Direction, bool] | None = None
-    for d, is_out in sides:
-        if _compare(u, d, u) == 0:
-            return False  # along a side
-        if best is None or _compare(u, d, best[0]) > 0:
-            best = (d, is_out)
-    return best is not None and best[1]
-
-
-def covers_neighbourhood(cones: list[tuple[int, Cone]]) -> bool:
-    """Whether the polygons with features ``(owner, cone)`` at one point cover a whole
-    neighbourhood of it (the point is then inside their union).
-
-    The sides of all features cut the directions into open sectors; a sector is covered
-    when, for some owner, the last of its sides at or before the sector's start (counter-
-    clockwise) is an ``out`` side (see :func:`forbids`).
-    """
-    if not cones:
-        return False
-    sides = [(k, d, True) for k, (d, _) in cones] + [(k, d, False) for k, (_, d) in cones]
-    ref = sides[0][1]
-    key = functools.cmp_to_key(lambda a, b: _compare(ref, a, b))
-    rays: list[Direction] = []
-    for d in sorted((d for _, d, _ in sides), key=key):
-        if not rays or _compare(ref, rays[-1], d) != 0:
-            rays.append(d)
-
-    def rank(d: Direction) -> int:
-        return next(i for i, r in enumerate(rays) if _compare(ref, r, d) == 0)
-
-    n = len(rays)
-    covered = np.zeros(n, dtype=bool)
-    for owner in {k for k, _ in cones}:
-        mine = sorted((rank(d), is_out) for k, d, is_out in sides if k == owner)
-        ranks = np.array([r for r, _ in mine])
-        kinds = np.array([o for _, o in mine])
-        for i in range(n):
-            at_or_before = np.flatnonzero(ranks <= i)
-            last = at_or_before[-1] if len(at_or_before) else len(ranks) - 1
-            covered[i] |= bool(kinds[last])
-    return bool(covered.all())
-
-
-def local_cones(x: Point, rings: Rings, owner: int) -> list[Cone]:
-    """The cones into the polygons whose boundary passes through ``x``.
-
-    One per ring vertex at ``x`` (its ring neighbours) and per edge with ``x`` inside it
-    (its ends); the polygon's interior lies counter-clockwise from ``out`` to ``back``.
-    Only polygon ``owner``'s.
-    """
-    vx = rings.vertex
-    sel = np.flatnonzero(rings.owner == owner)
-    a, b = vx[sel], vx[rings.next_index[sel]]
-    at = np.all(a == x, axis=1)
-    cones = [
-        ((x, _pt(vx[rings.next_index[e]])), (x, _pt(vx[rings.prev_index[e]])))
-        for e in sel[at].tolist()
-    ]
-    lo, hi = np.minimum(a, b), np.maximum(a, b)
-    k = np.flatnonzero(np.all((lo <= x) & (hi >= x), axis=1) & ~at & ~np.all(b == x, axis=1))
-    if len(k):
-        xs, ys = np.full(len(k), x[0]), np.full(len(k), x[1])
-        on = orient(a[k, 0], a[k, 1], b[k, 0], b[k, 1], xs, ys) == 0
-        for e in sel[k[on]].tolist():
-            cones.append(((x, _pt(vx[rings.next_index[e]])), (x, _pt(vx[e]))))
-    return cones
 
 
 # ---------------------------------------------------------------------------------------
@@ -206,14 +83,6 @@ def _candidate_pairs(p: FloatArray, q: FloatArray, rings: Rings) -> tuple[IntArr
     return np.concatenate(seg_parts), np.concatenate(grp_parts)
 
 
-def _expand_groups(seg: IntArray, grp: IntArray, rings: Rings) -> tuple[IntArray, IntArray]:
-    """Expand (segment, group) pairs into (segment, edge) pairs."""
-    sizes = rings.group_stop[grp] - rings.group_start[grp]
-    total = int(sizes.sum())
-    offsets = np.arange(total) - np.repeat(np.cumsum(sizes) - sizes, sizes)
-    return np.repeat(seg, sizes), np.repeat(rings.group_start[grp], sizes) + offsets
-
-
 def _enters(rings: Rings, e: IntArray, frm: FloatArray, to: FloatArray) -> NDArray[np.bool_]:
     """Whether direction ``to - frm`` from vertex ``e`` points into its polygon's interior."""
     v = rings.vertex[e]
@@ -225,9 +94,9 @@ def _enters(rings: Rings, e: IntArray, frm: FloatArray, to: FloatArray) -> NDArr
     convex = rings.turn[e] > 0
     inside = np.where(convex, (c_out > 0) & (c_back < 0), (c_out > 0) | (c_back < 0))
     for k in np.flatnonzero(rings.pinch[e]).tolist():
-        x = _pt(v[k])
+        x = as_point(v[k])
         cones = local_cones(x, rings, owner=int(rings.owner[e[k]]))
-        inside[k] = forbids((_pt(frm[k]), _pt(to[k])), cones)
+        inside[k] = forbids((as_point(frm[k]), as_point(to[k])), cones)
     return inside
 
 
@@ -365,7 +234,7 @@ def _blocking_near(
         turn = cross_sign(ax[c], ay[c], bx[c], by[c], px[c], py[c], qx[c], qy[c]) * sign
         hit = c[turn > 0]
         for k in np.flatnonzero(rings.edge_pinch[e[hit]]).tolist():
-            if _pinch_at(rings, int(e[hit[k]]), _pt(end[m[hit[k]]])):
+            if _pinch_at(rings, int(e[hit[k]]), as_point(end[m[hit[k]]])):
                 hit[k] = -1  # judged at the polygon's own vertex there
         blocked[hit[hit >= 0]] = True
     return blocked
@@ -394,7 +263,7 @@ def blocking_pairs(
             np.cumsum(sizes), np.arange(BATCH_PAIRS, int(sizes.sum()), BATCH_PAIRS)
         )
         batches = [
-            _expand_groups(sg, gg, rings)
+            expand_groups(sg, gg, rings)
             for sg, gg in zip(np.split(seg, bounds), np.split(grp, bounds), strict=True)
         ]
     seg_out: list[IntArray] = []
@@ -419,126 +288,6 @@ def segments_blocked(p: FloatArray, q: FloatArray, rings: Rings) -> NDArray[np.b
     blocked = np.zeros(len(p), dtype=bool)
     blocked[seg] = True
     return blocked
-
-
-# ---------------------------------------------------------------------------------------
-# Points
-# ---------------------------------------------------------------------------------------
-
-
-@dataclass(frozen=True)
-class PointLocation:
-    """Where points lie against the rings: exact, from a crossing count per polygon.
-
-    ``inside_point, inside_owner``: pairs (point, obstacle) with the point in the
-    obstacle's interior. ``outside_region``: per point, strictly outside the region (all
-    false without one). ``contact_point, contact_edge, contact_vertex``: each place where a
-    point lies on a boundary, a ring vertex (``contact_vertex`` true, the point is vertex
-    ``contact_edge``) or the inside of edge ``contact_edge``.
-    """
-
-    inside_point: IntArray
-    inside_owner: IntArray
-    outside_region: NDArray[np.bool_]
-    contact_point: IntArray
-    contact_edge: IntArray
-    contact_vertex: NDArray[np.bool_]
-
-    def n_contacts(self, n_points: int) -> IntArray:
-        return np.bincount(self.contact_point, minlength=n_points)
-
-
-def locate_points(
-    xy: FloatArray, rings: Rings, has_region: bool, own: IntArray | None = None
-) -> PointLocation:
-    """Locate every point of ``xy`` against every ring (see :class:`PointLocation`).
-
-    A horizontal ray to the right of the point counts its crossings with each polygon's
-    edges (half-open in y), and on-boundary contacts are found among the same edges.
-    With ``own`` (the points are ring vertices of polygons ``own``), each point is
-    located against the other polygons only, and against an obstacle only when inside
-    its bounding box: ``outside_region`` is then only meaningful for obstacle vertices.
-    """
-    n = len(xy)
-    box = rings.group_box
-    g_owner = rings.group_owner
-    owner_box = None
-    if own is not None and len(box):
-        width = int(g_owner.max(initial=-1)) + 2
-        owner_box = np.empty((width, 4))
-        owner_box[:, :2], owner_box[:, 2:] = np.inf, -np.inf
-        np.minimum.at(owner_box[:, 0], g_owner, box[:, 0])
-        np.minimum.at(owner_box[:, 1], g_owner, box[:, 1])
-        np.maximum.at(owner_box[:, 2], g_owner, box[:, 2])
-        np.maximum.at(owner_box[:, 3], g_owner, box[:, 3])
-    seg_parts, grp_parts = [], []
-    step = max(1, BATCH_PAIRS // max(1, len(box)))
-    for s in range(0, n, step):
-        pts = xy[s : s + step]
-        ray = (
-            (box[None, :, 1] <= pts[:, 1, None])
-            & (box[None, :, 3] >= pts[:, 1, None])
-            & (box[None, :, 2] >= pts[:, 0, None])
-        )
-        if own is not None and owner_box is not None:
-            mine = own[s : s + step]
-            ob = owner_box[g_owner]
-            ray &= g_owner[None, :] != mine[:, None]
-            ray &= (g_owner[None, :] == -1) | (
-                (ob[None, :, 0] <= pts[:, 0, None])
-                & (ob[None, :, 2] >= pts[:, 0, None])
-                & (ob[None, :, 1] <= pts[:, 1, None])
-                & (ob[None, :, 3] >= pts[:, 1, None])
-            )
-        i, g = np.nonzero(ray)
-        seg_parts.append(i + s)
-        grp_parts.append(g)
-    i, e = _expand_groups(
-        np.concatenate(seg_parts) if seg_parts else np.zeros(0, np.intp),
-        np.concatenate(grp_parts) if grp_parts else np.zeros(0, np.intp),
-        rings,
-    )
-    x, y = xy[i, 0], xy[i, 1]
-    a, b = rings.vertex[e], rings.vertex[rings.next_index[e]]
-    at_a = (a[:, 0] == x) & (a[:, 1] == y)
-    at_b = (b[:, 0] == x) & (b[:, 1] == y)
-    in_box = (
-        (np.minimum(a[:, 0], b[:, 0]) <= x)
-        & (np.maximum(a[:, 0], b[:, 0]) >= x)
-        & (np.minimum(a[:, 1], b[:, 1]) <= y)
-        & (np.maximum(a[:, 1], b[:, 1]) >= y)
-    )
-    up = (a[:, 1] <= y) & (b[:, 1] > y)
-    down = (b[:, 1] <= y) & (a[:, 1] > y)
-    need = np.flatnonzero((up | down | in_box) & ~at_a & ~at_b)
-    o = np.zeros(len(i), dtype=np.int8)
-    o[need] = orient(a[need, 0], a[need, 1], b[need, 0], b[need, 1], x[need], y[need])
-    on_inner = in_box & (o == 0) & ~at_a & ~at_b
-    right = (up & (o > 0)) | (down & (o < 0))
-    owner = rings.owner[e]
-    key = i * (int(owner.max(initial=-1)) + 2) + (owner + 1)
-    keys, inverse = np.unique(key, return_inverse=True)
-    crossings = np.bincount(inverse, weights=right, minlength=len(keys))
-    boundary = np.bincount(inverse, weights=at_a | on_inner, minlength=len(keys)) > 0
-    width = int(owner.max(initial=-1)) + 2
-    k_point, k_owner = keys // width, keys % width - 1
-    odd = crossings % 2 == 1
-    obstacle = (k_owner >= 0) & odd & ~boundary
-    outside = np.zeros(n, dtype=bool)
-    if has_region:
-        in_region = np.zeros(n, dtype=bool)
-        reg = k_owner == -1
-        in_region[k_point[reg]] = odd[reg] | boundary[reg]
-        outside = ~in_region
-    contact = at_a | on_inner
-    return PointLocation(
-        inside_point=k_point[obstacle].astype(np.intp),
-        inside_owner=k_owner[obstacle].astype(np.intp),
-        outside_region=outside,
-        contact_point=i[contact].astype(np.intp),
-        contact_edge=e[contact].astype(np.intp),
-        contact_vertex=at_a[contact],
-    )
 
 
 def straight_check(
