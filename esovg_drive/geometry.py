@@ -2,7 +2,7 @@
 
 Every coordinate is in one planar world frame, in the caller's length unit (metres in
 the simulator). Obstacles are closed sets whose interiors are forbidden; obstacles that
-overlap or touch are merged, so the forbidden set is the interior of their union.
+overlap or touch act as their union: the forbidden set is the interior of their union.
 """
 
 from __future__ import annotations

@@ -56,7 +56,7 @@ class PlanTimings:
     """Wall-clock seconds spent in each phase of one ``plan`` call."""
 
     prepare_s: float = 0.0
-    """Input checks, merging overlapping obstacles, rings and the spatial index."""
+    """Input checks, the rings, located vertices and the spatial index (as built so far)."""
     filter_s: float = 0.0
     """Equilateral-space queries (which obstacles are considered)."""
     graph_s: float = 0.0
@@ -226,6 +226,16 @@ class PreparedObstacles:
             lazy.tree = shapely.STRtree(self.polygons)
             lazy.seconds += time.perf_counter() - t0
         return lazy.tree
+
+    def build(self, index: bool) -> None:
+        """Build the rings (and with ``index`` the spatial index) now, counted as
+        preparation rather than in the phase that first needs them."""
+        lazy = self._lazy
+        t0 = time.perf_counter()
+        _ = self.space.rings
+        lazy.seconds += time.perf_counter() - t0
+        if index:
+            _ = self.tree
 
     @property
     def prepare_s(self) -> float:
@@ -466,6 +476,7 @@ def _solve(
     rho_step: float,
 ) -> PlanResult:
     """One query: the ESOVG loop, or the full graph."""
+    scene.build(index=method != "vg")
     t0 = time.perf_counter()
     space = scene.space
     n = scene.total
@@ -474,7 +485,7 @@ def _solve(
     places = space.place(np.array([start_xy, goal_xy]))
     for k, place in enumerate(places):
         if place is not Place.FREE:
-            timings = PlanTimings(prepare_s=scene.prepare_s + time.perf_counter() - t0)
+            timings = PlanTimings(prepare_s=scene.prepare_s, validate_s=time.perf_counter() - t0)
             return _result(scene, _BAD_ENDS[k, place], method, rho_out, none, (0, 0),
                            np.zeros((0, 2)), math.inf, 0, timings)
     if np.array_equal(start_xy, goal_xy):

@@ -66,7 +66,7 @@ PAPER_TABLE3: dict[int, tuple[float, float]] = {
 
 #: What the timers of our methods contain (one ``plan`` call, split by its own timings).
 OUR_TIMER = (
-    "plan(): build = input checks + merging + indexing (timings.prepare_s); "
+    "plan(): build = input checks + rings + indexing (timings.prepare_s); "
     "query = the rest (filter + graph + search + validation)"
 )
 #: What each method's timers contain: ``time_s`` = ``build_s`` + ``query_s``.
@@ -336,7 +336,7 @@ def markdown_tables(rows: Sequence[dict[str, Any]], settings: StaticSettings) ->
     out.append("")
     out.append(
         "**The same times split: build / query** (build: what a further query on the same "
-        "obstacles could reuse; ours: input checks, merging, indexing; the peers: their "
+        "obstacles could reuse; ours: input checks, rings, indexing; the peers: their "
         "whole visibility graph)"
     )
     out.append("")
