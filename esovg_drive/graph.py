@@ -112,21 +112,18 @@ class VisibilityGraph:
         on opposite sides of its line beyond Shewchuk's error bound (keeping a pair that
         is not tangent costs time, dropping one that is could cost the shortest path).
         """
-        d = self.xy[j] - self.xy[i]
+        x, y = self.xy[:, 0], self.xy[:, 1]
+        dx, dy = x[j] - x[i], y[j] - y[i]
         keep = np.ones(len(i), dtype=bool)
-        to_prev = self.prev_pt - self.xy
-        to_next = self.next_pt - self.xy
         with np.errstate(all="ignore"):
             for a in (i, j):
                 t = np.flatnonzero(self.tangent[a])
-                dx, dy = d[t, 0], d[t, 1]
-                w_prev, w_next = to_prev[a[t]], to_next[a[t]]
-                l_p, r_p = dx * w_prev[:, 1], dy * w_prev[:, 0]
-                l_n, r_n = dx * w_next[:, 1], dy * w_next[:, 0]
-                s_p, s_n = l_p - r_p, l_n - r_n
-                b_p = ERROR_BOUND * (np.abs(l_p) + np.abs(r_p))
-                b_n = ERROR_BOUND * (np.abs(l_n) + np.abs(r_n))
-                across = ((s_p > b_p) & (s_n < -b_n)) | ((s_p < -b_p) & (s_n > b_n))
+                at = a[t]
+                across = _across(
+                    dx[t], dy[t],
+                    self.prev_pt[at, 0] - x[at], self.prev_pt[at, 1] - y[at],
+                    self.next_pt[at, 0] - x[at], self.next_pt[at, 1] - y[at],
+                )
                 keep[t[across]] = False
         return i[keep], j[keep]
 
@@ -140,3 +137,20 @@ class VisibilityGraph:
         if not order:
             return np.zeros((0, 2)), float("inf")
         return self.xy[order], length
+
+
+def _across(
+    dx: FloatArray,
+    dy: FloatArray,
+    px: FloatArray,
+    py: FloatArray,
+    nx: FloatArray,
+    ny: FloatArray,
+) -> NDArray[np.bool_]:
+    """Whether ``(px, py)`` and ``(nx, ny)`` lie certainly on opposite sides of ``(dx, dy)``."""
+    l_p, r_p = dx * py, dy * px
+    l_n, r_n = dx * ny, dy * nx
+    s_p, s_n = l_p - r_p, l_n - r_n
+    b_p = ERROR_BOUND * (np.abs(l_p) + np.abs(r_p))
+    b_n = ERROR_BOUND * (np.abs(l_n) + np.abs(r_n))
+    return ((s_p > b_p) & (s_n < -b_n)) | ((s_p < -b_p) & (s_n > b_n))

@@ -130,7 +130,8 @@ def _union_along(
     left = dot_sign(a[:, 0], a[:, 1], b[:, 0], b[:, 1], p[m, 0], p[m, 1], q[m, 0], q[m, 1]) > 0
     out_m: list[int] = []
     out_e: list[int] = []
-    for seg in np.unique(m[left]).tolist():
+    both_sides = np.intersect1d(m[left], m[~left])
+    for seg in both_sides.tolist():
         mine = m == seg
         ls, rs = np.flatnonzero(mine & left), np.flatnonzero(mine & ~left)
         if not len(rs):
