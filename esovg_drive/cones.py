@@ -83,7 +83,10 @@ def covers_neighbourhood(cones: list[tuple[int, Cone]]) -> bool:
         return False
     sides = [(k, d, True) for k, (d, _) in cones] + [(k, d, False) for k, (_, d) in cones]
     ref = sides[0][1]
-    key = functools.cmp_to_key(lambda a, b: _compare(ref, a, b))
+    def by_angle(a: Direction, b: Direction) -> int:
+        return _compare(ref, a, b)
+
+    key = functools.cmp_to_key(by_angle)
     rays: list[Direction] = []
     for d in sorted((d for _, d, _ in sides), key=key):
         if not rays or _compare(ref, rays[-1], d) != 0:

@@ -167,11 +167,11 @@ def orient_along(p: FloatArray, q: FloatArray, c: FloatArray) -> SignArray:
     the segment tests.
     """
     with np.errstate(all="ignore"):
-        dx = q[:, 0] - p[:, 0]
-        dy = q[:, 1] - p[:, 1]
-        left = dx * (c[:, 1] - p[:, 1])
-        right = dy * (c[:, 0] - p[:, 0])
-        det = left - right
+        dx: FloatArray = q[:, 0] - p[:, 0]
+        dy: FloatArray = q[:, 1] - p[:, 1]
+        left: FloatArray = dx * (c[:, 1] - p[:, 1])
+        right: FloatArray = dy * (c[:, 0] - p[:, 0])
+        det: FloatArray = left - right
         np.abs(left, out=left)
         np.abs(right, out=right)
         left += right
