@@ -78,6 +78,11 @@ class FreeSpace:
             self._rings = build_rings(self.obstacles, self.region)
         return self._rings
 
+    @property
+    def has_rings(self) -> bool:
+        """Whether the rings are built yet."""
+        return self._rings is not None
+
     def straight_check(self, start: FloatArray, goal: FloatArray) -> bool | None:
         """:func:`~esovg_drive.visibility.straight_check` on the raw edges (no rings)."""
         a, b, owner = raw_edges(self.obstacles, self.region)

@@ -184,8 +184,8 @@ class PreparedObstacles:
     """Obstacles and a region checked once, for several queries.
 
     Made by :func:`prepare`; :meth:`plan` answers one query like :func:`plan` does. The
-    rings of the obstacles are built on the first query, the vertices are located and the
-    obstacles indexed on the first query whose straight segment is not free.
+    rings, the spatial index and the located vertices wait for the first query whose
+    straight segment is not free (that check reads the raw edges).
     """
 
     polygons: list[Polygon | MultiPolygon] = field(repr=False)
@@ -209,12 +209,11 @@ class PreparedObstacles:
 
     @property
     def space(self) -> FreeSpace:
-        """The obstacles' and the region's rings (built once)."""
+        """The obstacles' and the region's free space; its rings are built by :meth:`build`
+        or on first use (the straight-segment check reads the raw edges only)."""
         lazy = self._lazy
         if lazy.space is None:
-            t0 = time.perf_counter()
             lazy.space = FreeSpace(self.polygons, self.region)
-            lazy.seconds += time.perf_counter() - t0
         return lazy.space
 
     @property
@@ -230,10 +229,11 @@ class PreparedObstacles:
     def build(self, index: bool) -> None:
         """Build the rings (and with ``index`` the spatial index) now, counted as
         preparation rather than in the phase that first needs them."""
-        lazy = self._lazy
-        t0 = time.perf_counter()
-        _ = self.space.rings
-        lazy.seconds += time.perf_counter() - t0
+        space = self.space
+        if not space.has_rings:
+            t0 = time.perf_counter()
+            _ = space.rings
+            self._lazy.seconds += time.perf_counter() - t0
         if index:
             _ = self.tree
 

@@ -1,18 +1,24 @@
 """Property-based tests over random obstacle fields (hypothesis).
 
 Integer-grid fields (boxes, triangles, non-convex star polygons, overlapping and touching
-freely) keep the geometry exact, so translations by integers and rotations by 90 degrees
-change nothing; float-coordinate convex polygons exercise the general case.
+freely) are mapped exactly by integer translations and quarter turns, so those change
+nothing; float-coordinate convex polygons (raw doubles) exercise the general case. Paths are
+checked in exact arithmetic (``conftest.assert_valid_path``), and the widening of ESOVG is
+checked against its definition with the exact reference (``tests/exact_reference.py``).
 """
 
 from __future__ import annotations
 
 import math
+import signal
+import time
 
 import numpy as np
+import pytest
 import shapely
-from conftest import assert_valid_path, float_convex, resolvable, union_is_exact
-from hypothesis import HealthCheck, assume, event, given, settings
+from conftest import assert_valid_path, float_convex
+from exact_reference import reference_plan
+from hypothesis import HealthCheck, event, given, settings
 from hypothesis import strategies as st
 from shapely.affinity import affine_transform
 from shapely.geometry import Polygon, box
@@ -71,10 +77,10 @@ dense_fields = st.lists(grid_obstacle, min_size=6, max_size=14)
 
 
 @st.composite
-def walled_fields(draw) -> list[Polygon]:
+def walled_fields(draw, base=dense_fields) -> list[Polygon]:
     """A dense field, often with a tall wall across the middle that forces long detours
     out of a narrow equilateral space, where the other obstacles may block them."""
-    obstacles = draw(dense_fields)
+    obstacles = draw(base)
     if draw(st.integers(0, 3)):
         x0 = draw(st.integers(5, 10))
         wall = box(
@@ -88,7 +94,7 @@ def walled_fields(draw) -> list[Polygon]:
 
 
 float_fields = st.lists(float_convex(), min_size=0, max_size=6)
-float_coordinate = st.floats(-2, GRID + 2).map(resolvable)
+float_coordinate = st.floats(-2, GRID + 2)
 
 
 @st.composite
@@ -126,6 +132,20 @@ def _check_found(result, start, goal, obstacles, region) -> None:
     assert result.length >= math.dist(start, goal) - 1e-9
 
 
+def _check_result(result, n_obstacles: int) -> None:
+    """What every result must satisfy on its own."""
+    assert result.found == (result.status is PlanStatus.FOUND)
+    assert result.total == n_obstacles
+    indices = result.considered_indices.tolist()
+    assert indices == sorted(set(indices))
+    assert all(0 <= k < n_obstacles for k in indices)
+    assert result.considered == len(indices)
+    assert not result.path.flags.writeable
+    if not result.found:
+        assert result.length == math.inf
+        assert result.path.shape == (0, 2)
+
+
 def _compare_methods(start, goal, obstacles, region, rho, rho_step) -> None:
     vg = plan(start, goal, obstacles, method="vg", region=region)
     esovg = plan(start, goal, obstacles, method="esovg", rho=rho, rho_step=rho_step, region=region)
@@ -133,31 +153,89 @@ def _compare_methods(start, goal, obstacles, region, rho, rho_step) -> None:
     event(f"status: {vg.status.value}")
     event(f"esovg widened: {esovg.widenings > 0}")
     for result in (vg, esovg, add):
-        assert result.found == (result.status is PlanStatus.FOUND)
+        _check_result(result, len(obstacles))
         assert result.status is vg.status
-        assert 0 <= result.considered <= result.total == len(obstacles)
-        assert not result.path.flags.writeable
         if result.found:
             assert math.isclose(result.length, vg.length, rel_tol=1e-9, abs_tol=1e-12)
             _check_found(result, start, goal, obstacles, region)
-        else:
-            assert result.length == math.inf
-            assert result.path.shape == (0, 2)
     if vg.status in (PlanStatus.FOUND, PlanStatus.NO_PATH) and start != goal:
-        assert rho <= esovg.rho <= 90.0
-        assert esovg.widenings >= 0
-        if esovg.widenings == 0:
-            assert esovg.rho == rho
+        assert vg.rho == 90.0
         if region is None:
-            assert vg.considered == vg.total
             assert vg.considered_indices.tolist() == list(range(len(obstacles)))
-            # Every obstacle meeting the initial equilateral space is considered.
-            space = Polygon(
-                equilateral_space(np.asarray(start, float), np.asarray(goal, float), rho)
-            )
-            meets = {k for k, o in enumerate(obstacles) if o.intersects(space)}
+            # every obstacle meeting the initial equilateral space is considered
+            meets = set(space_subset(start, goal, obstacles, rho))
             for result in (esovg, add):
                 assert meets <= set(result.considered_indices.tolist())
+
+
+def space_subset(start, goal, obstacles, rho_deg: float) -> list[int]:
+    """S(rho): the obstacles meeting the equilateral space at ``rho_deg`` (GEOS decides
+    ``intersects`` exactly on the corners' doubles)."""
+    space = Polygon(equilateral_space(np.asarray(start, float), np.asarray(goal, float), rho_deg))
+    return [k for k, o in enumerate(obstacles) if o.intersects(space)]
+
+
+def _subset_reference(start, goal, obstacles, indices) -> tuple[str, float]:
+    return reference_plan(start, goal, [obstacles[k] for k in indices])
+
+
+def _same_length(a: float, b: float) -> bool:
+    return a == b or math.isclose(a, b, rel_tol=1e-9, abs_tol=1e-12)
+
+
+def check_esovg_widening(start, goal, obstacles, rho0, rho_step, full, result) -> None:
+    """ESOVG's widening against its definition (no region).
+
+    It plans over S(r) for r = rho0 + k rho_step, k = 0, 1, ..., skipping angles that add
+    no obstacle, until the path is free against all obstacles (or there is none at all);
+    at r >= 90 the graph is the full one. ``full`` is the exact reference's answer.
+    """
+    n = len(obstacles)
+    considered = result.considered_indices.tolist()
+    if result.rho == 90.0:
+        event("esovg: widened to the full graph")
+        assert considered == list(range(n))
+        k_final = math.ceil((90.0 - rho0) / rho_step)
+        earlier = [k for k in range(k_final + 1) if rho0 + k * rho_step < 90.0]
+    else:
+        k_final = round((result.rho - rho0) / rho_step)
+        assert k_final >= 0
+        assert math.isclose(result.rho, rho0 + k_final * rho_step, rel_tol=1e-12, abs_tol=1e-9)
+        assert result.rho < 90.0
+        final = space_subset(start, goal, obstacles, result.rho)
+        assert considered == final
+        if k_final > 0:  # the last widening added obstacles
+            assert space_subset(start, goal, obstacles, rho0 + (k_final - 1) * rho_step) != final
+        # the subset's shortest path is the answer: it was free against all obstacles
+        sub_status, sub_length = _subset_reference(start, goal, obstacles, final)
+        assert sub_status == full[0]
+        assert _same_length(sub_length, full[1])
+        earlier = range(k_final)
+    event(f"esovg: {len(earlier)} earlier angles")
+    tried = set()
+    for k in earlier:
+        subset = tuple(space_subset(start, goal, obstacles, rho0 + k * rho_step))
+        if subset in tried:
+            continue
+        tried.add(subset)
+        sub_status, sub_length = _subset_reference(start, goal, obstacles, subset)
+        # no path among a subset: ESOVG must stop there with no_path
+        assert sub_status == "found", f"no path over S({rho0 + k * rho_step}) = {subset}"
+        if _same_length(sub_length, full[1]):
+            event("esovg: tie at an earlier angle (not checked)")
+            continue
+        # shorter than the answer: its shortest path was not free, widening was right
+        assert sub_length < full[1] * (1 - 1e-9) - 1e-12, (k, subset, sub_length, full)
+
+
+def check_esovg_add(start, goal, obstacles, rho0, full, result) -> None:
+    """ESOVG with obstacle adding: S(rho0) plus the obstacles that blocked planned paths,
+    and the path over those is the answer."""
+    considered = result.considered_indices.tolist()
+    assert set(space_subset(start, goal, obstacles, rho0)) <= set(considered)
+    sub_status, sub_length = _subset_reference(start, goal, obstacles, considered)
+    assert sub_status == full[0]
+    assert _same_length(sub_length, full[1])
 
 
 @settings(max_examples=350, **SETTINGS)
@@ -187,15 +265,78 @@ def test_esovg_equals_vg_across_dense_field(obstacles, region, y0, y1, rho, rho_
     _compare_methods((-1, y0), (GRID + 1, y1), obstacles, region, rho, rho_step)
 
 
+@settings(max_examples=150, **SETTINGS)
+@given(
+    obstacles=walled_fields(st.lists(grid_obstacle, min_size=2, max_size=7)),
+    y0=st.integers(-1, GRID + 1),
+    y1=st.integers(-1, GRID + 1),
+    rho=st.floats(5, 60),
+    rho_step=st.floats(1, 20),
+)
+def test_widening_follows_its_definition(obstacles, y0, y1, rho, rho_step) -> None:
+    """ESOVG widens rho0 + k rho_step until S(r) gives a path free against all obstacles;
+    ESOVG with adding considers S(rho0) and what blocked; both give the exact length."""
+    start, goal = (-1, y0), (GRID + 1, y1)
+    full = reference_plan(start, goal, obstacles)
+    event(f"reference: {full[0]}")
+    esovg = plan(start, goal, obstacles, method="esovg", rho=rho, rho_step=rho_step)
+    add = plan(start, goal, obstacles, method="esovg-add", rho=rho, rho_step=rho_step)
+    vg = plan(start, goal, obstacles, method="vg")
+    for result in (esovg, add, vg):
+        _check_result(result, len(obstacles))
+        assert result.status.value == full[0]
+        assert _same_length(result.length, full[1])
+    if full[0] in ("found", "no_path"):
+        check_esovg_widening(start, goal, obstacles, rho, rho_step, full, esovg)
+        check_esovg_add(start, goal, obstacles, rho, full, add)
+
+
+# The long wall of tests/test_cases.py (WALL): posts outside the rho = 20 degree space block
+# the detours over the wall alone, and they meet the space first when 2 tan(rho) >= 3.
+WALL = [box(4, -10, 6, 10), box(1, 3, 2, 4), box(1, -4, 2, -3)]
+WALL_LENGTH = math.sqrt(17) + math.sqrt(45) + 2 + math.sqrt(116)
+
+
+def _alarm(seconds: float):
+    def handler(signum, frame):
+        raise TimeoutError(f"no answer within {seconds} s")
+
+    previous = signal.signal(signal.SIGALRM, handler)
+    signal.setitimer(signal.ITIMER_REAL, seconds)
+    return previous
+
+
+@pytest.mark.parametrize("rho_step", [1e-6, 1e-3, 0.7])
+def test_tiny_rho_step_widens_to_the_first_larger_space(rho_step: float) -> None:
+    """rho_step = 1e-6 from rho0 = 20 to the posts' 56.31 degrees would be 36 million
+    widenings: the answer must come at once (angles that add no obstacle are skipped
+    without planning, and without visiting each), at the first such angle."""
+    start, goal, rho0 = (0.0, 0.0), (10.0, 0.0), 20.0
+    previous = _alarm(10.0)
+    try:
+        t = time.perf_counter()
+        result = plan(start, goal, WALL, method="esovg", rho=rho0, rho_step=rho_step)
+        elapsed = time.perf_counter() - t
+    finally:
+        signal.setitimer(signal.ITIMER_REAL, 0)
+        signal.signal(signal.SIGALRM, previous)
+    assert elapsed < 2.0
+    assert result.found
+    assert math.isclose(result.length, WALL_LENGTH, rel_tol=1e-12)
+    assert result.considered_indices.tolist() == [0, 1, 2]
+    k = round((result.rho - rho0) / rho_step)
+    assert math.isclose(result.rho, rho0 + k * rho_step, rel_tol=1e-12)
+    assert space_subset(start, goal, WALL, result.rho) == [0, 1, 2]
+    assert space_subset(start, goal, WALL, rho0 + (k - 1) * rho_step) == [0]
+    enter = math.degrees(math.atan(1.5))  # where the posts' corners (2, +-3) meet the space
+    assert enter - 1e-9 <= result.rho < enter + rho_step + 1e-9
+
+
 @settings(max_examples=200, **SETTINGS)
 @given(
     obstacles=float_fields,
-    start=st.tuples(
-        st.floats(-2, GRID + 2).map(resolvable), st.floats(-2, GRID + 2).map(resolvable)
-    ),
-    goal=st.tuples(
-        st.floats(-2, GRID + 2).map(resolvable), st.floats(-2, GRID + 2).map(resolvable)
-    ),
+    start=st.tuples(float_coordinate, float_coordinate),
+    goal=st.tuples(float_coordinate, float_coordinate),
     rho=st.floats(5, 60),
     rho_step=st.floats(1, 20),
 )
@@ -241,9 +382,8 @@ def _map_point(p, a, b, d, e, xoff, yoff):
 def test_translation_rotation_invariance(
     obstacles, region, start, goal, turns, mirror, shift, method
 ):
-    """Integer translations, quarter turns and mirror images are exact on the grid: the
-    status and the length do not change (while no union has rounded vertices)."""
-    assume(union_is_exact(obstacles))
+    """Integer translations, quarter turns and mirror images map the grid exactly: the
+    status and the length do not change."""
     c, s = [(1, 0), (0, 1), (-1, 0), (0, -1)][turns]
     m = -1 if mirror else 1  # mirror in the y axis after the turn
     matrix = (m * c, -m * s, s, c, shift[0], shift[1])
@@ -262,7 +402,6 @@ def test_translation_rotation_invariance(
 @given(obstacles=st.lists(grid_obstacle, min_size=1, max_size=7), start=point, goal=point)
 def test_removing_an_obstacle_never_lengthens(obstacles, start, goal) -> None:
     """Fewer obstacles leave more free space: the shortest path can only get shorter."""
-    assume(union_is_exact(obstacles))
     full = plan(start, goal, obstacles, method="vg")
     fewer = plan(start, goal, obstacles[:-1], method="vg")
     if full.found:

@@ -1,4 +1,5 @@
-"""Every method agrees with the brute-force oracle ``tests/reference.py`` on seeded cases.
+"""Every method agrees with the exact brute-force oracle ``tests/exact_reference.py`` on
+seeded cases (status, length to 1e-9, and a path that avoids the forbidden set exactly).
 
 Integer-grid obstacles (boxes, triangles, star polygons) overlap and touch freely, and
 start and goal sit on grid points, so they often lie on vertices and edges; some cases
@@ -13,7 +14,7 @@ import numpy as np
 import pytest
 import shapely
 from conftest import assert_valid_path
-from reference import reference_plan
+from exact_reference import reference_plan
 from shapely.geometry import Polygon, box
 
 from esovg_drive import METHODS, plan

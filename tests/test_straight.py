@@ -1,10 +1,11 @@
 """The free straight segment (``PreparedObstacles.straight``) and the lazy preparation.
 
-``straight`` must return the segment exactly when GEOS says it meets no obstacle (closed
-sets: touching counts) and the region covers it, and then be the shortest path: the full
-visibility graph (``method="vg"``, which never takes the shortcut) finds the same length.
-The obstacles it reports as considered are those meeting the equilateral space and the
-region, found here with shapely predicates.
+``straight`` must return the segment exactly when it meets no obstacle (closed sets:
+touching counts) and the region covers it, decided in exact arithmetic on the doubles by
+``tests/exact_reference.py``, and then be the shortest path: the full visibility graph
+(``method="vg"``, which never takes the shortcut) finds the same length. The obstacles it
+reports as considered are those meeting the equilateral space and the region, found here
+with shapely's ``intersects`` (exact on the corners' doubles).
 """
 
 from __future__ import annotations
@@ -13,10 +14,11 @@ import math
 
 import numpy as np
 import pytest
-from conftest import float_convex, resolvable
+from conftest import float_convex
+from exact_reference import ExactScene, reference_plan
 from hypothesis import HealthCheck, event, example, given, settings
 from hypothesis import strategies as st
-from shapely.geometry import LineString, Polygon, box
+from shapely.geometry import Polygon, box
 
 from esovg_drive import PlanStatus, equilateral_space, plan, prepare
 
@@ -56,7 +58,7 @@ grid_point = st.tuples(st.integers(-1, GRID + 1), st.integers(-1, GRID + 1)).map
 )
 
 
-coordinate = st.floats(-2, GRID + 2).map(resolvable)
+coordinate = st.floats(-2, GRID + 2)
 float_point = st.tuples(coordinate, coordinate)
 rho = st.floats(5, 60)
 
@@ -68,14 +70,11 @@ BOXES = [box(1, -1, 3, 2), box(5, 6, 7, 8), box(4, -4, 6, -3)]
 
 
 def segment_is_free(start, goal, obstacles, region) -> bool:
-    """The straight segment meets no obstacle (boundaries included) and the region covers
-    it (GEOS predicates)."""
+    """The straight segment avoids the forbidden set (it may touch boundaries and run along
+    edges, not through a gap a union closes), in exact arithmetic."""
     if start == goal:
         return False
-    line = LineString([start, goal])
-    if region is not None and not region.covers(line):
-        return False
-    return not any(o.intersects(line) for o in obstacles)
+    return ExactScene(list(obstacles), region, [start, goal]).segment_free(start, goal)
 
 
 def expected_considered(start, goal, obstacles, region, rho_deg) -> list[int]:
@@ -112,6 +111,10 @@ def check_scene(obstacles, region, start, goal, rho_deg) -> None:
     assert (direct is not None) == free
     vg = plan(start, goal, obstacles, method="vg", region=region)
     event(f"straight: {direct is not None}, vg: {vg.status.value}")
+    ref_status, ref_length = reference_plan(start, goal, obstacles, region)
+    assert vg.status.value == ref_status
+    if vg.found:
+        assert math.isclose(vg.length, ref_length, rel_tol=1e-9, abs_tol=1e-12)
     if direct is not None:
         assert_direct(direct, start, goal, obstacles, region, rho_deg, "esovg")
         assert vg.found
@@ -173,14 +176,14 @@ def test_direct_queries_leave_the_scene_unprepared(obstacles, start, goal, metho
         assert scene.prepare_s == scene.check_s
         assert result.timings.prepare_s == scene.check_s
     elif start != goal and obstacles:
-        # plan() could not take the shortcut: it merged and indexed the obstacles
+        # plan() could not take the shortcut: it built the rings and the index
         assert scene.prepare_s > scene.check_s
 
 
 # --- laziness by hand -------------------------------------------------------------------------
 
 
-def test_straight_and_direct_plans_merge_nothing() -> None:
+def test_straight_and_direct_plans_build_nothing() -> None:
     scene = prepare(BOXES)
     assert scene.prepare_s == scene.check_s
     assert scene.straight((0, -5), (10, -5)) is not None
@@ -189,7 +192,7 @@ def test_straight_and_direct_plans_merge_nothing() -> None:
     assert result.found
     assert scene.prepare_s == scene.check_s
     assert result.timings.prepare_s == scene.check_s
-    assert scene.straight((0, 0), (4, 0)) is None  # blocked: still nothing merged
+    assert scene.straight((0, 0), (4, 0)) is None  # blocked: still nothing built
     assert scene.prepare_s == scene.check_s
 
 
@@ -203,21 +206,30 @@ def test_a_blocked_query_prepares_once() -> None:
     assert blocked.timings.prepare_s == prepared
     again = scene.plan((0, 0.5), (4, 0.5), method="esovg-add")
     assert again.found
-    assert scene.prepare_s == prepared  # merged and indexed once only
+    assert scene.prepare_s == prepared  # rings and index built once only
     direct = scene.plan((0, -5), (10, -5))
     assert direct.timings.prepare_s == prepared
 
 
-def test_a_segment_along_an_edge_is_not_straight_but_plan_finds_it() -> None:
-    # the bottom edge of the first box: touching is not free for straight(), but plan()
-    # still finds the segment itself (paths may run along an edge)
+def test_a_segment_along_an_edge_is_straight() -> None:
+    # The bottom edge of the first box: paths may run along an edge, so the straight
+    # segment is free; deciding it exactly builds the rings (the float filter cannot).
     scene = prepare(BOXES)
-    assert scene.straight((0, -1), (4, -1)) is None
-    result = scene.plan((0, -1), (4, -1))
-    assert scene.prepare_s > scene.check_s
+    result = scene.straight((0, -1), (4, -1))
+    assert_direct(result, (0, -1), (4, -1), BOXES, None, 20.0, "esovg")
+    assert scene.prepare_s == scene.check_s  # the exact fallback is the check, not preparation
+    planned = scene.plan((0, -1), (4, -1))
+    np.testing.assert_array_equal(planned.path, [[0, -1], [4, -1]])
+
+
+def test_a_shared_edge_is_not_straight() -> None:
+    # Two boxes sharing the edge x = 3: the segment along it runs through their union.
+    pair = [box(1, -1, 3, 2), box(3, -1, 5, 2)]
+    scene = prepare(pair)
+    assert scene.straight((3, -2), (3, 3)) is None
+    result = scene.plan((3, -2), (3, 3))
     assert result.found
-    assert result.length == pytest.approx(4.0, rel=1e-12)
-    np.testing.assert_array_equal(result.path[[0, -1]], [[0, -1], [4, -1]])
+    assert result.length > 5.0
 
 
 def test_vg_never_takes_the_shortcut() -> None:
