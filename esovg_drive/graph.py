@@ -22,6 +22,9 @@ from esovg_drive.predicates import ERROR_BOUND
 from esovg_drive.search import astar_dense, dense_weights
 from esovg_drive.visibility import blocking_pairs
 
+#: Up to this many (pair, ring edge) combinations, old and new pairs are tested in one call.
+ONE_CALL_WORK = 1 << 18
+
 
 class VisibilityGraph:
     """The graph from ``start`` to ``goal`` over a subset of ``space``'s obstacles."""
@@ -84,7 +87,18 @@ class VisibilityGraph:
         self.prev_pt = np.concatenate([self.prev_pt[keep], rings.vertex[rings.prev_index[added]]])
         self.next_pt = np.concatenate([self.next_pt[keep], rings.vertex[rings.next_index[added]]])
 
-        if self._built and len(ei) and new.any():
+        n_kept, n = int(keep.sum()), len(self.xy)
+        # New edges: every pair with a new node, tested against everything considered.
+        i, j = np.triu_indices(n, 1)
+        fresh = j >= n_kept if self._built else np.ones(len(i), dtype=bool)
+        i, j = self._tangent_pairs(i[fresh], j[fresh])
+        retest = self._built and len(ei) > 0 and bool(new.any())
+        if retest and (len(ei) + len(i)) * rings.n_edges <= ONE_CALL_WORK:
+            # A small graph: one test of old and new pairs against everything considered
+            # costs less than two calls (the answers are the same).
+            i, j = np.concatenate([ei, i]), np.concatenate([ej, j])
+            ei, ej = ei[:0], ej[:0]
+        elif retest:
             # Old edges: only the new obstacles can block them, alone or with an old edge
             # along the same line.
             free, along = self._test(ei, ej, new, region=False)
@@ -92,12 +106,6 @@ class VisibilityGraph:
             if len(recheck):
                 free[recheck] = self._test(ei[recheck], ej[recheck], mask, region=True)[0]
             ei, ej = ei[free], ej[free]
-        n_kept, n = int(keep.sum()), len(self.xy)
-        # New edges: every pair with a new node, tested against everything considered.
-        i, j = np.triu_indices(n, 1)
-        fresh = j >= n_kept if self._built else np.ones(len(i), dtype=bool)
-        i, j = i[fresh], j[fresh]
-        i, j = self._tangent_pairs(i, j)
         free = self._test(i, j, mask, region=True)[0]
         self.edge_i = np.concatenate([ei, i[free]])
         self.edge_j = np.concatenate([ej, j[free]])

@@ -53,6 +53,8 @@ def _signs(coords: tuple[FloatArray, ...], dot: bool) -> SignArray:
     ax, ay, bx, by, cx, cy, dx, dy = np.broadcast_arrays(
         *(np.asarray(v, dtype=np.float64) for v in coords)
     )
+    if ax.size == 0:
+        return np.zeros(ax.shape, dtype=np.int8)
     with np.errstate(all="ignore"):
         u1, v1, w_x, w_y = bx - ax, by - ay, dx - cx, dy - cy
         if dot:
@@ -166,6 +168,8 @@ def orient_along(p: FloatArray, q: FloatArray, c: FloatArray) -> SignArray:
     The same filter and fallback, with the direction ``q - p`` shared: the hot path of
     the segment tests.
     """
+    if len(p) == 0:
+        return np.zeros(0, dtype=np.int8)
     with np.errstate(all="ignore"):
         dx: FloatArray = q[:, 0] - p[:, 0]
         dy: FloatArray = q[:, 1] - p[:, 1]

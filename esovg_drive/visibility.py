@@ -205,24 +205,28 @@ def _blocking_near(
         if np.any(on_edge & on_seg):
             blocked[k] = False
 
-    # Vertex a on the closed segment: the segment's direction there decides.
-    cand = np.flatnonzero((o_a == 0) & ~blocked)
-    if len(cand):
-        c = cand
+    # Vertex a on the closed segment: the segment's direction there decides. A vertex at an
+    # end is on it; any other vertex on the line is tested.
+    at_p = (ax == px) & (ay == py)
+    at_q = (ax == qx) & (ay == qy)
+    c = np.flatnonzero((o_a == 0) & ~blocked & ~at_p & ~at_q)
+    inner = np.zeros(len(m), dtype=bool)
+    if len(c):
         after_p = dot_sign(px[c], py[c], ax[c], ay[c], px[c], py[c], qx[c], qy[c]) >= 0
         before_q = dot_sign(qx[c], qy[c], ax[c], ay[c], qx[c], qy[c], px[c], py[c]) >= 0
-        k = c[after_p & before_q]
+        inner[c[after_p & before_q]] = True
+    for ahead, sel in ((True, at_p | inner), (False, at_q | inner)):
+        k = np.flatnonzero(sel & ~blocked)
         if len(k):
-            pk, qk = p[m[k]], q[m[k]]
-            at_p = np.all(a[k] == pk, axis=1)
-            at_q = np.all(a[k] == qk, axis=1)
-            fwd = _enters(rings, e[k], pk, qk)
-            bwd = _enters(rings, e[k], qk, pk)
-            blocked[k] = np.where(at_p, fwd, np.where(at_q, bwd, fwd | bwd))
+            frm, to = (p[m[k]], q[m[k]]) if ahead else (q[m[k]], p[m[k]])
+            blocked[k] = _enters(rings, e[k], frm, to)
 
     # An endpoint strictly inside edge a-b: the forbidden side is the half-plane left of it.
-    for o_end, end, sign in ((o_p, p, 1), (o_q, q, -1)):
-        c = np.flatnonzero((o_end == 0) & ~blocked)
+    # (An end at a or b is a vertex, judged above.)
+    at_b_p = (bx == px) & (by == py)
+    at_b_q = (bx == qx) & (by == qy)
+    for o_end, end, sign, at_ends in ((o_p, p, 1, at_p | at_b_p), (o_q, q, -1, at_q | at_b_q)):
+        c = np.flatnonzero((o_end == 0) & ~blocked & ~at_ends)
         if not len(c):
             continue
         ex, ey = end[m[c], 0], end[m[c], 1]
