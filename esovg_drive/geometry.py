@@ -1,4 +1,4 @@
-"""Plane geometry of the planner: input checking, the equilateral space, obstacle rings.
+"""Plane geometry of the planner: input checking, the equilateral space, entry angles.
 
 Every coordinate is in one planar world frame, in the caller's length unit (metres in
 the simulator). Obstacles are closed sets whose interiors are forbidden; obstacles that
@@ -20,8 +20,6 @@ from shapely.geometry.base import BaseGeometry
 FloatArray = NDArray[np.float64]
 IntArray = NDArray[np.intp]
 
-#: Edges of one ring are cut into groups of at most this many for the bounding-box filter.
-GROUP_SIZE = 8
 
 
 class InvalidInputError(ValueError):

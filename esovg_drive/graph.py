@@ -18,7 +18,7 @@ from numpy.typing import NDArray
 
 from esovg_drive.freespace import FreeSpace
 from esovg_drive.geometry import FloatArray, IntArray
-from esovg_drive.predicates import ERROR_BOUND
+from esovg_drive.predicates import ABS_FLOOR, ERROR_BOUND
 from esovg_drive.search import astar_dense, dense_weights
 from esovg_drive.visibility import blocking_pairs
 
@@ -159,6 +159,6 @@ def _across(
     l_p, r_p = dx * py, dy * px
     l_n, r_n = dx * ny, dy * nx
     s_p, s_n = l_p - r_p, l_n - r_n
-    b_p = ERROR_BOUND * (np.abs(l_p) + np.abs(r_p))
-    b_n = ERROR_BOUND * (np.abs(l_n) + np.abs(r_n))
+    b_p = ERROR_BOUND * (np.abs(l_p) + np.abs(r_p)) + ABS_FLOOR
+    b_n = ERROR_BOUND * (np.abs(l_n) + np.abs(r_n)) + ABS_FLOOR
     return ((s_p > b_p) & (s_n < -b_n)) | ((s_p < -b_p) & (s_n > b_n))

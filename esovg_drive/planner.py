@@ -56,7 +56,8 @@ class PlanTimings:
     """Wall-clock seconds spent in each phase of one ``plan`` call."""
 
     prepare_s: float = 0.0
-    """Input checks, the rings, located vertices and the spatial index (as built so far)."""
+    """Input checks, the rings and the spatial index (as built so far; the vertices are
+    located as the graph needs them, in ``graph_s``)."""
     filter_s: float = 0.0
     """Equilateral-space queries (which obstacles are considered)."""
     graph_s: float = 0.0

@@ -30,7 +30,7 @@ ERROR_BOUND = (3.0 + 16.0 * _EPS) * _EPS
 #: Below this magnitude underflow could break the relative bound: decide exactly.
 _TINY = 2.0**-900
 #: Added to the bound: covers the absolute error of gradual underflow (a few 2^-1074).
-_ABS_FLOOR = 2.0**-1000
+ABS_FLOOR = 2.0**-1000
 
 
 def _exact_sign(coords: tuple[float, ...], dot: bool) -> int:
@@ -65,7 +65,7 @@ def _signs(coords: tuple[FloatArray, ...], dot: bool) -> SignArray:
         bound = np.abs(left)
         bound += np.abs(right)
         bound *= ERROR_BOUND
-        bound += _ABS_FLOOR
+        bound += ABS_FLOOR
         sign = (det > 0).view(np.int8) - (det < 0).view(np.int8)
         unsure = ~(np.abs(det) > bound)  # also catches inf and nan
     if not unsure.any():
@@ -180,7 +180,7 @@ def orient_along(p: FloatArray, q: FloatArray, c: FloatArray) -> SignArray:
         np.abs(right, out=right)
         left += right
         left *= ERROR_BOUND
-        left += _ABS_FLOOR
+        left += ABS_FLOOR
         sign = (det > 0).view(np.int8) - (det < 0).view(np.int8)
         np.abs(det, out=det)
         unsure = np.flatnonzero(~(det > left))

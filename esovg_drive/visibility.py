@@ -23,15 +23,21 @@ from numpy.typing import NDArray
 from esovg_drive.cones import as_point, forbids, local_cones
 from esovg_drive.geometry import FloatArray, IntArray
 from esovg_drive.location import expand_groups
-from esovg_drive.predicates import ERROR_BOUND, cross_sign, dot_sign, orient, orient_along
+from esovg_drive.predicates import (
+    ABS_FLOOR,
+    ERROR_BOUND,
+    cross_sign,
+    dot_sign,
+    orient,
+    orient_along,
+)
 from esovg_drive.rings import Rings
 
 #: Candidate (segment, edge) pairs evaluated per numpy batch; bounds peak memory.
 BATCH_PAIRS = 1 << 18
 #: Up to this many (segment, edge) pairs, all are tested without the bounding-box filter.
 SMALL_PAIRS = 1 << 12
-#: Absolute slack of the float filters: the error of gradual underflow.
-_FLOOR = 2.0**-1000
+
 
 Point = tuple[float, float]
 
@@ -70,6 +76,7 @@ def _candidate_pairs(p: FloatArray, q: FloatArray, rings: Rings) -> tuple[IntArr
         bound = np.abs(d[:, 0]) * np.maximum(np.abs(by0), np.abs(by1))
         bound += np.abs(d[:, 1]) * np.maximum(np.abs(bx0), np.abs(bx1))
         bound *= ERROR_BOUND
+        bound += ABS_FLOOR
         all_pos = np.ones(len(m), dtype=bool)
         all_neg = np.ones(len(m), dtype=bool)
         with np.errstate(all="ignore"):
@@ -315,15 +322,15 @@ def straight_check(
         l_a, r_a = d[0] * ay, d[1] * ax
         l_b, r_b = d[0] * by, d[1] * bx
         o_a, o_b = l_a - r_a, l_b - r_b
-        m_a = ERROR_BOUND * (np.abs(l_a) + np.abs(r_a)) + _FLOOR
-        m_b = ERROR_BOUND * (np.abs(l_b) + np.abs(r_b)) + _FLOOR
+        m_a = ERROR_BOUND * (np.abs(l_a) + np.abs(r_a)) + ABS_FLOOR
+        m_b = ERROR_BOUND * (np.abs(l_b) + np.abs(r_b)) + ABS_FLOOR
         pos_a, neg_a, pos_b, neg_b = o_a > m_a, o_a < -m_a, o_b > m_b, o_b < -m_b
         l_p, r_p = e[:, 0] * (-ay), e[:, 1] * (-ax)  # e x (p - a)
         qx, qy = q[0] - a[:, 0], q[1] - a[:, 1]
         l_q, r_q = e[:, 0] * qy, e[:, 1] * qx
         o_p, o_q = l_p - r_p, l_q - r_q
-        m_p = ERROR_BOUND * (np.abs(l_p) + np.abs(r_p)) + _FLOOR
-        m_q = ERROR_BOUND * (np.abs(l_q) + np.abs(r_q)) + _FLOOR
+        m_p = ERROR_BOUND * (np.abs(l_p) + np.abs(r_p)) + ABS_FLOOR
+        m_q = ERROR_BOUND * (np.abs(l_q) + np.abs(r_q)) + ABS_FLOOR
         pos_p, neg_p, pos_q, neg_q = o_p > m_p, o_p < -m_p, o_q > m_q, o_q < -m_q
         if np.any(((pos_a & neg_b) | (neg_a & pos_b)) & ((pos_p & neg_q) | (neg_p & pos_q))):
             return False

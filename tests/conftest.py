@@ -1,4 +1,4 @@
-"""Shared test setup: make ``tests/reference.py`` importable and provide path checks."""
+"""Shared test setup: the tests folder on the path, boxes, strategies and path checks."""
 
 from __future__ import annotations
 

@@ -1,8 +1,9 @@
 """The free straight segment (``PreparedObstacles.straight``) and the lazy preparation.
 
-``straight`` must return the segment exactly when it meets no obstacle (closed sets:
-touching counts) and the region covers it, decided in exact arithmetic on the doubles by
-``tests/exact_reference.py``, and then be the shortest path: the full visibility graph
+``straight`` must return the segment exactly when it is free (it may touch obstacles and run
+along their edges, not through a gap their union closes, and the region covers it), decided
+in exact arithmetic on the doubles by ``tests/exact_reference.py``, and then be the shortest
+path: the full visibility graph
 (``method="vg"``, which never takes the shortcut) finds the same length. The obstacles it
 reports as considered are those meeting the equilateral space and the region, found here
 with shapely's ``intersects`` (exact on the corners' doubles).

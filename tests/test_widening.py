@@ -11,6 +11,7 @@ from hypothesis import HealthCheck, assume, given, settings
 from hypothesis import strategies as st
 from shapely.geometry import Polygon, box
 
+import esovg_drive.graph as graph_module
 from esovg_drive import equilateral_space, plan
 from esovg_drive.freespace import FreeSpace
 from esovg_drive.geometry import entry_angles
@@ -69,13 +70,19 @@ def test_grown_graph_equals_a_fresh_one(obstacles, first, second) -> None:
     n = len(obstacles)
     m1 = np.array(first[:n])
     m2 = m1 | np.array(second[:n])
-    grown = VisibilityGraph(space, start, goal)
-    grown.grow(m1)
-    grown.grow(m2)
     fresh = VisibilityGraph(space, start, goal)
     fresh.grow(m2)
-    assert _edges(grown) == _edges(fresh)
-    assert sorted(map(tuple, grown.xy.tolist())) == sorted(map(tuple, fresh.xy.tolist()))
+    saved = graph_module.ONE_CALL_WORK
+    try:
+        for work in (0, saved):  # old edges against the new obstacles only, or all in one call
+            graph_module.ONE_CALL_WORK = work
+            grown = VisibilityGraph(space, start, goal)
+            grown.grow(m1)
+            grown.grow(m2)
+            assert _edges(grown) == _edges(fresh)
+            assert sorted(map(tuple, grown.xy.tolist())) == sorted(map(tuple, fresh.xy.tolist()))
+    finally:
+        graph_module.ONE_CALL_WORK = saved
 
 
 def test_grown_graph_closes_an_edge_along_a_new_shared_edge() -> None:
@@ -84,10 +91,15 @@ def test_grown_graph_closes_an_edge_along_a_new_shared_edge() -> None:
     old, new = box(0, 0, 2, 2), box(0.5, -2, 1.5, 0)
     space = FreeSpace([old, new], None)
     start, goal = np.array([-1.0, 0.0]), np.array([3.0, 0.0])
-    graph = VisibilityGraph(space, start, goal)
-    graph.grow(np.array([True, False]))
-    assert ((-1.0, 0.0), (3.0, 0.0)) in _edges(graph)
-    graph.grow(np.array([True, True]))
+    saved = graph_module.ONE_CALL_WORK
+    graph_module.ONE_CALL_WORK = 0  # the old edge is retested against the new box alone
+    try:
+        graph = VisibilityGraph(space, start, goal)
+        graph.grow(np.array([True, False]))
+        assert ((-1.0, 0.0), (3.0, 0.0)) in _edges(graph)
+        graph.grow(np.array([True, True]))
+    finally:
+        graph_module.ONE_CALL_WORK = saved
     assert ((-1.0, 0.0), (3.0, 0.0)) not in _edges(graph)
     fresh = VisibilityGraph(space, start, goal)
     fresh.grow(np.array([True, True]))
@@ -95,18 +107,22 @@ def test_grown_graph_closes_an_edge_along_a_new_shared_edge() -> None:
 
 
 def test_tiny_rho_step_jumps_to_the_entry_angle() -> None:
-    # A wall across the base line: the path must go round its end, far out of the
-    # equilateral space at 1 degree, and each widening of 1e-6 degrees would add nothing.
-    wall = box(4.9, -6, 5.1, 6)
-    side = box(4.0, 7.0, 6.0, 9.0)  # enters the space near 50 degrees
-    result = plan((0, 0), (10, 0), [wall, side], rho=1.0, rho_step=1e-6)
-    vg = plan((0, 0), (10, 0), [wall, side], method="vg")
+    # A wall across the base line (considered at once); the path round its lower end runs
+    # into a box far outside the space at 1 degree: ESOVG must widen, and each widening of
+    # 1e-6 degrees would add nothing for millions of steps.
+    obstacles = [box(4, -10, 6, 10), box(1, 3, 2, 4), box(1, -4.15, 2, -3.15)]
+    result = plan((0, 0), (10, 0), obstacles, rho=1.0, rho_step=1e-6)
+    vg = plan((0, 0), (10, 0), obstacles, method="vg")
     assert result.found and math.isclose(result.length, vg.length, rel_tol=1e-12)
+    assert result.widenings >= 1
     k = (result.rho - 1.0) / 1e-6
-    assert abs(k - round(k)) < 1e-3 * max(1.0, k)  # a multiple of rho_step past rho
+    assert k > 1e6  # widened by tens of degrees
+    assert abs(k - round(k)) < 1e-4  # a multiple of rho_step past rho (k's float error ~1e-8)
     considered = [
-        i for i, o in enumerate([wall, side])
+        i for i, o in enumerate(obstacles)
         if o.intersects(Polygon(equilateral_space((0, 0), (10, 0), result.rho)))
     ]
     assert result.considered_indices.tolist() == considered
-    assert result.widenings <= 2
+    # One step less holds fewer obstacles: the final angle is the first that grows the set.
+    before = Polygon(equilateral_space((0, 0), (10, 0), result.rho - 1e-6))
+    assert sum(o.intersects(before) for o in obstacles) < len(considered)
