@@ -240,8 +240,10 @@ class PreparedObstacles:
 
     @property
     def prepare_s(self) -> float:
-        """Seconds spent preparing so far: the checks, and rings and index once built;
-        every result's ``timings.prepare_s`` is this at the time of its query."""
+        """Seconds spent preparing so far: the checks, and rings and index once built for a
+        graph (rings first built by a straight-segment check's exact tests count in that
+        check's ``validate_s``); every result's ``timings.prepare_s`` is this at the time
+        of its query."""
         return self.check_s + self._lazy.seconds
 
     def plan(
