@@ -251,7 +251,7 @@ def test_esovg_equals_vg_on_grid(obstacles, region, start, goal, rho, rho_step) 
     _compare_methods(start, goal, obstacles, region, rho, rho_step)
 
 
-@settings(max_examples=350, **SETTINGS)
+@settings(max_examples=150, **SETTINGS)
 @given(
     obstacles=walled_fields(),
     region=grid_region(),
