@@ -69,6 +69,7 @@ class FreeSpace:
     _located: NDArray[np.bool_] | None = field(default=None, init=False)
     _outside: NDArray[np.bool_] = field(default_factory=lambda: np.zeros(0, bool), init=False)
     _parts: list[PointLocation] = field(default_factory=list, init=False)
+    _places: dict[tuple[float, float], Place] = field(default_factory=dict, init=False)
     _covered: dict[tuple[int, tuple[int, ...]], bool] = field(default_factory=dict, init=False)
 
     @property
@@ -99,7 +100,16 @@ class FreeSpace:
         return np.append(mask, True)
 
     def place(self, xy: FloatArray) -> list[Place]:
-        """Where each point of ``xy`` lies against all obstacles and the region."""
+        """Where each point of ``xy`` lies against all obstacles and the region (kept per
+        point: a query's ends are asked for by the straight check and by the plan)."""
+        keys = [(float(x), float(y)) for x, y in xy]
+        if all(k in self._places for k in keys):
+            return [self._places[k] for k in keys]
+        out = self._locate_places(xy)
+        self._places.update(zip(keys, out, strict=True))
+        return out
+
+    def _locate_places(self, xy: FloatArray) -> list[Place]:
         loc = locate_points(xy, self.rings, self.region is not None)
         inside = np.zeros(len(xy), dtype=bool)
         inside[loc.inside_point] = True

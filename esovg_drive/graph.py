@@ -18,7 +18,7 @@ from numpy.typing import NDArray
 
 from esovg_drive.freespace import FreeSpace
 from esovg_drive.geometry import FloatArray, IntArray
-from esovg_drive.predicates import ABS_FLOOR, ERROR_BOUND
+from esovg_drive.predicates import certain_signs
 from esovg_drive.search import astar_dense, dense_weights
 from esovg_drive.visibility import blocking_pairs
 
@@ -156,9 +156,6 @@ def _across(
     ny: FloatArray,
 ) -> NDArray[np.bool_]:
     """Whether ``(px, py)`` and ``(nx, ny)`` lie certainly on opposite sides of ``(dx, dy)``."""
-    l_p, r_p = dx * py, dy * px
-    l_n, r_n = dx * ny, dy * nx
-    s_p, s_n = l_p - r_p, l_n - r_n
-    b_p = ERROR_BOUND * (np.abs(l_p) + np.abs(r_p)) + ABS_FLOOR
-    b_n = ERROR_BOUND * (np.abs(l_n) + np.abs(r_n)) + ABS_FLOOR
-    return ((s_p > b_p) & (s_n < -b_n)) | ((s_p < -b_p) & (s_n > b_n))
+    pos_p, neg_p = certain_signs(dx * py, dy * px)
+    pos_n, neg_n = certain_signs(dx * ny, dy * nx)
+    return (pos_p & neg_n) | (neg_p & pos_n)

@@ -16,8 +16,6 @@ its product's sign at once, and the others are evaluated in Python integers.
 
 from __future__ import annotations
 
-import math
-
 import numpy as np
 from numpy.typing import NDArray
 
@@ -27,8 +25,6 @@ SignArray = NDArray[np.int8]
 _EPS = 2.0**-53
 #: Shewchuk's ccwerrboundA: relative error bound of the two-product determinant.
 ERROR_BOUND = (3.0 + 16.0 * _EPS) * _EPS
-#: Below this magnitude underflow could break the relative bound: decide exactly.
-_TINY = 2.0**-900
 #: Added to the bound: covers the absolute error of gradual underflow (a few 2^-1074).
 ABS_FLOOR = 2.0**-1000
 
@@ -137,29 +133,36 @@ def orient(
 Point = tuple[float, float]
 
 
+def _scalar_sign(a: Point, b: Point, c: Point, d: Point, dot: bool) -> int:
+    if dot:
+        left, right = (b[0] - a[0]) * (d[0] - c[0]), -((b[1] - a[1]) * (d[1] - c[1]))
+    else:
+        left, right = (b[0] - a[0]) * (d[1] - c[1]), (b[1] - a[1]) * (d[0] - c[0])
+    det = left - right
+    if abs(det) > ERROR_BOUND * (abs(left) + abs(right)) + ABS_FLOOR:  # false for inf, nan
+        return 1 if det > 0 else -1
+    return _exact_sign((*a, *b, *c, *d), dot)
+
+
 def cross_sign_scalar(a: Point, b: Point, c: Point, d: Point) -> int:
     """:func:`cross_sign` for points given as plain float pairs (scalar, exact)."""
-    try:
-        left = (b[0] - a[0]) * (d[1] - c[1])
-        right = (b[1] - a[1]) * (d[0] - c[0])
-    except OverflowError:  # pragma: no cover - floats overflow to inf, not raise
-        left = right = math.inf
-    det = left - right
-    bound = ERROR_BOUND * (abs(left) + abs(right))
-    if abs(det) > bound and bound > _TINY and math.isfinite(det):
-        return 1 if det > 0 else -1
-    return _exact_sign((*a, *b, *c, *d), dot=False)
+    return _scalar_sign(a, b, c, d, dot=False)
 
 
 def dot_sign_scalar(a: Point, b: Point, c: Point, d: Point) -> int:
     """:func:`dot_sign` for points given as plain float pairs (scalar, exact)."""
-    left = (b[0] - a[0]) * (d[0] - c[0])
-    right = -((b[1] - a[1]) * (d[1] - c[1]))
-    det = left - right
-    bound = ERROR_BOUND * (abs(left) + abs(right))
-    if abs(det) > bound and bound > _TINY and math.isfinite(det):
-        return 1 if det > 0 else -1
-    return _exact_sign((*a, *b, *c, *d), dot=True)
+    return _scalar_sign(a, b, c, d, dot=True)
+
+
+def certain_signs(left: FloatArray, right: FloatArray) -> tuple[NDArray[np.bool_], ...]:
+    """Where ``left - right`` is certainly positive and where certainly negative, for
+    ``left``, ``right`` two products of differences of inputs (Shewchuk's bound, with
+    the underflow floor). Neither mask holds where the float value cannot decide: for the
+    filters that only save work, which then keep the case."""
+    with np.errstate(all="ignore"):
+        det = left - right
+        bound = ERROR_BOUND * (np.abs(left) + np.abs(right)) + ABS_FLOOR
+        return det > bound, det < -bound
 
 
 def orient_along(p: FloatArray, q: FloatArray, c: FloatArray) -> SignArray:

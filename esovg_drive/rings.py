@@ -92,9 +92,6 @@ class Rings:
             edge_box=self.edge_box[mask],
         )
 
-    def edge_ends(self) -> tuple[FloatArray, FloatArray]:
-        """Start and end points, ``(E, 2)`` each, of every edge."""
-        return self.vertex, self.vertex[self.next_index]
 
 
 def point_ids(xy: FloatArray) -> IntArray:

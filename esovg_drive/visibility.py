@@ -26,6 +26,7 @@ from esovg_drive.location import expand_groups
 from esovg_drive.predicates import (
     ABS_FLOOR,
     ERROR_BOUND,
+    certain_signs,
     cross_sign,
     dot_sign,
     orient,
@@ -319,19 +320,11 @@ def straight_check(
     with np.errstate(all="ignore"):
         ax, ay = a[:, 0] - p[0], a[:, 1] - p[1]
         bx, by = b[:, 0] - p[0], b[:, 1] - p[1]
-        l_a, r_a = d[0] * ay, d[1] * ax
-        l_b, r_b = d[0] * by, d[1] * bx
-        o_a, o_b = l_a - r_a, l_b - r_b
-        m_a = ERROR_BOUND * (np.abs(l_a) + np.abs(r_a)) + ABS_FLOOR
-        m_b = ERROR_BOUND * (np.abs(l_b) + np.abs(r_b)) + ABS_FLOOR
-        pos_a, neg_a, pos_b, neg_b = o_a > m_a, o_a < -m_a, o_b > m_b, o_b < -m_b
-        l_p, r_p = e[:, 0] * (-ay), e[:, 1] * (-ax)  # e x (p - a)
+        pos_a, neg_a = certain_signs(d[0] * ay, d[1] * ax)  # a against the line p -> q
+        pos_b, neg_b = certain_signs(d[0] * by, d[1] * bx)
+        pos_p, neg_p = certain_signs(e[:, 0] * (-ay), e[:, 1] * (-ax))  # p against a -> b
         qx, qy = q[0] - a[:, 0], q[1] - a[:, 1]
-        l_q, r_q = e[:, 0] * qy, e[:, 1] * qx
-        o_p, o_q = l_p - r_p, l_q - r_q
-        m_p = ERROR_BOUND * (np.abs(l_p) + np.abs(r_p)) + ABS_FLOOR
-        m_q = ERROR_BOUND * (np.abs(l_q) + np.abs(r_q)) + ABS_FLOOR
-        pos_p, neg_p, pos_q, neg_q = o_p > m_p, o_p < -m_p, o_q > m_q, o_q < -m_q
+        pos_q, neg_q = certain_signs(e[:, 0] * qy, e[:, 1] * qx)
         if np.any(((pos_a & neg_b) | (neg_a & pos_b)) & ((pos_p & neg_q) | (neg_p & pos_q))):
             return False
         one_side = (pos_a & pos_b) | (neg_a & neg_b)
