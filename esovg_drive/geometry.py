@@ -194,12 +194,12 @@ def entry_angles(
     seen = np.maximum(np.arctan2(av, ua), np.arctan2(av, length - ua))
     with np.errstate(all="ignore"):
         half = 0.5 * length
-        crosses_mid = (ua - half) * (ub - half) <= 0
+        crosses_mid = np.sign(ua - half) * np.sign(ub - half) <= 0
         s = (half - ua) / (ub - ua)
         v_mid = np.where(ua != ub, va + (vb - va) * s, np.minimum(np.abs(va), np.abs(vb)))
         mid = np.where(crosses_mid, np.arctan2(2.0 * np.abs(v_mid), length), np.inf)
         u_base = ua + (ub - ua) * (-va / (vb - va))
-        proper = (va * vb <= 0) & (va != vb) & (u_base >= 0) & (u_base <= length)
+        proper = (np.sign(va) * np.sign(vb) <= 0) & (va != vb) & (u_base >= 0) & (u_base <= length)
     along = (va == 0) & (vb == 0) & (np.maximum(ua, ub) >= 0) & (np.minimum(ua, ub) <= length)
     on_base = proper | along
     angle = np.degrees(np.minimum(seen, mid))

@@ -7,7 +7,7 @@ import math
 import numpy as np
 import shapely
 from conftest import float_convex
-from hypothesis import HealthCheck, assume, given, settings
+from hypothesis import HealthCheck, assume, example, given, settings
 from hypothesis import strategies as st
 from shapely.geometry import Polygon, box
 
@@ -30,6 +30,8 @@ def _meets(start, goal, obstacle: Polygon, rho: float) -> bool:
 
 @settings(max_examples=150, **SETTINGS)
 @given(float_convex(), endpoint, endpoint)
+# A subnormal offset of the goal: the products of two tiny cross terms underflow to 0.
+@example(box(0.0, 2.5, 1.5, 3.5), (0.0, 1.5), (5e-324, 0.0))
 def test_entry_angle_is_where_the_space_first_meets_the_obstacle(obstacle, start, goal) -> None:
     # The angles are float estimates (the planner confirms each with the space itself):
     # checked to 1e-6 degrees where the geometry is not within rounding of an endpoint.
