@@ -2,17 +2,18 @@
 
 An env preset gives a gymnasium id, highway-env config overrides and an optional step cap.
 An agent preset names its class as ``"module:attr"``, may inherit a base preset and holds
-planner and controller settings. Both become frozen dataclasses; an unknown key or a bad
+one table of settings per driving stage. Both become frozen dataclasses; an unknown key or a bad
 value raises :class:`PresetError` naming the file and the dotted key. A preset is given by
 name (a shipped preset, see :func:`list_presets`) or by path (any ``.toml`` file).
 
-This module uses the standard library only: it never imports gymnasium or highway-env.
+It imports neither gymnasium nor highway-env (the stages' settings come from
+:mod:`esovg_drive.driving.settings`, standard library only).
 
 Examples
 --------
 >>> agent = load_agent_preset("vg")
->>> agent.planner.method, agent.inherits, agent.agent_class
-('vg', ('esovg',), 'esovg_drive.agents:PlanningAgent')
+>>> agent.settings.planning.method, agent.inherits, agent.agent_class
+('vg', ('esovg',), 'esovg_drive.driving:PlanningAgent')
 >>> load_env_preset("highway").config["lanes_count"]
 4
 """
@@ -31,8 +32,7 @@ from dataclasses import dataclass, field, fields
 from pathlib import Path
 from typing import Any, Literal
 
-from esovg_drive.cspace import FOOTPRINTS
-from esovg_drive.planner import METHODS
+from esovg_drive.driving.settings import STAGES, AgentSettings, SettingError
 
 Kind = Literal["envs", "agents"]
 
@@ -41,7 +41,7 @@ _PACKAGE_DIR = Path(__file__).resolve().parent
 
 _LABELS = {"envs": "env", "agents": "agent"}
 _ENV_KEYS = ("description", "id", "max_steps", "config")
-_AGENT_KEYS = ("description", "class", "inherits", "planner", "controller")
+_AGENT_KEYS = ("description", "class", "inherits", *STAGES)
 #: Dataclass field names that are spelled differently in the TOML files.
 _TOML_KEYS = {"agent_class": "class"}
 
@@ -169,91 +169,8 @@ class EnvPreset:
 
 
 @dataclass(frozen=True)
-class PlannerSettings:
-    """The ``[planner]`` table: ESOVG settings, lengths in metres, angles in degrees."""
-
-    method: str = "esovg"
-    """One of ``"esovg"``, ``"esovg-add"``, ``"vg"`` (see :func:`esovg_drive.plan`)."""
-    rho_deg: float = 20.0
-    """Initial opening angle of the equilateral space, in (0, 90)."""
-    rho_step_deg: float = 5.0
-    """Widening step of the opening angle, > 0."""
-    horizon_m: float = 60.0
-    """Distance of the target point ahead along the road, > 0."""
-    min_horizon_m: float = 15.0
-    """Shortest target distance (e.g. near the road's end), > 0 and <= ``horizon_m``."""
-    safety_margin_m: float = 0.3
-    """C-space inflation of the obstacles beyond the ego's half size, >= 0."""
-    prediction_horizon_s: float = 1.0
-    """Other vehicles' footprints are swept over this many seconds ahead, >= 0."""
-    lane_change_cost_m: float = 2.0
-    """Extra length charged for ending in another lane than the current one, >= 0."""
-    road_margin_m: float = 0.8
-    """The drivable area is shrunk by half the ego's width plus this, >= 0 (room for the
-    corners of a car that is not parallel to the road's edge)."""
-    footprint: str = "aligned"
-    """C-space of the ego's footprint: ``"exact"`` (Minkowski sum at the ego's heading) or
-    ``"aligned"`` (its bounding box in each other vehicle's frame: a conservative bound
-    with half the vertices); see :func:`esovg_drive.cspace.cspace_polygons`."""
-
-    def __post_init__(self) -> None:
-        if not isinstance(self.footprint, str) or self.footprint not in FOOTPRINTS:
-            choices = ", ".join(repr(m) for m in FOOTPRINTS)
-            raise _FieldError("footprint", f"expected one of {choices}, got {self.footprint!r}")
-        if not isinstance(self.method, str) or self.method not in METHODS:
-            choices = ", ".join(repr(m) for m in METHODS)
-            raise _FieldError("method", f"expected one of {choices}, got {self.method!r}")
-        rho, given = _number(self, "rho_deg")
-        if not 0.0 < rho < 90.0:
-            raise _FieldError("rho_deg", f"must lie in (0, 90), got {given!r}")
-        _positive(self, "rho_step_deg")
-        horizon = _positive(self, "horizon_m")
-        if _positive(self, "min_horizon_m") > horizon:
-            raise _FieldError(
-                "min_horizon_m", f"must be <= horizon_m ({horizon}), got {self.min_horizon_m}"
-            )
-        _non_negative(self, "safety_margin_m")
-        _non_negative(self, "prediction_horizon_s")
-        _non_negative(self, "lane_change_cost_m")
-        _non_negative(self, "road_margin_m")
-
-
-@dataclass(frozen=True)
-class ControllerSettings:
-    """The ``[controller]`` table: pure pursuit for steering, IDM-style speed control."""
-
-    lookahead_gain_s: float = 0.6
-    """Pure-pursuit lookahead per unit speed: lookahead = gain * speed + min, >= 0."""
-    lookahead_min_m: float = 6.0
-    """Lookahead distance at standstill, > 0."""
-    target_speed_mps: float = 25.0
-    """Desired speed on a free road, > 0."""
-    max_accel_mps2: float = 3.0
-    """Maximum acceleration, > 0."""
-    comfortable_decel_mps2: float = 5.0
-    """Comfortable deceleration, > 0."""
-    time_headway_s: float = 1.5
-    """Desired time gap to the vehicle ahead, >= 0."""
-    min_gap_m: float = 5.0
-    """Desired gap to the vehicle ahead at standstill, >= 0."""
-    max_lateral_accel_mps2: float = 4.0
-    """Lateral acceleration allowed in curves of the lane ahead, > 0 (the speed there is
-    held to ``sqrt(a_lat * radius)``; see :func:`esovg_drive.control.curve_speed_limit`)."""
-
-    def __post_init__(self) -> None:
-        _non_negative(self, "lookahead_gain_s")
-        _positive(self, "max_lateral_accel_mps2")
-        _positive(self, "lookahead_min_m")
-        _positive(self, "target_speed_mps")
-        _positive(self, "max_accel_mps2")
-        _positive(self, "comfortable_decel_mps2")
-        _non_negative(self, "time_headway_s")
-        _non_negative(self, "min_gap_m")
-
-
-@dataclass(frozen=True)
 class AgentPreset:
-    """An agent preset: the agent's class and its planner and controller settings."""
+    """An agent preset: the agent's class and its stages' settings."""
 
     name: str
     """File stem, e.g. ``"esovg"``."""
@@ -261,8 +178,8 @@ class AgentPreset:
     """Absolute path of the preset file."""
     agent_class: str
     """The TOML key ``class``: ``"module:attr"``, imported by :func:`resolve_class`."""
-    planner: PlannerSettings
-    controller: ControllerSettings
+    settings: AgentSettings
+    """Every driving stage's settings (one table per stage in the TOML file)."""
     description: str = ""
     inherits: tuple[str, ...] = ()
     """Names (file stems) of the inherited presets, nearest first."""
@@ -274,10 +191,8 @@ class AgentPreset:
         spec = self.agent_class
         if not isinstance(spec, str) or not _is_class_spec(spec):
             raise _FieldError("agent_class", f"expected 'module:attr', got {spec!r}")
-        if not isinstance(self.planner, PlannerSettings):
-            raise _FieldError("planner", f"expected PlannerSettings, got {self.planner!r}")
-        if not isinstance(self.controller, ControllerSettings):
-            raise _FieldError("controller", f"expected ControllerSettings, got {self.controller!r}")
+        if not isinstance(self.settings, AgentSettings):
+            raise _FieldError("settings", f"expected AgentSettings, got {self.settings!r}")
         _string(self, "description")
         chain = self.inherits
         if not isinstance(chain, list | tuple) or not all(isinstance(n, str) for n in chain):
@@ -464,7 +379,7 @@ def _agent_layers(path: Path) -> list[tuple[Path, dict[str, Any]]]:
         shown = _shown(current, "agents")
         data = _read_toml(current, "agents")
         _check_keys(data, _AGENT_KEYS, "", shown)
-        for section, cls in (("planner", PlannerSettings), ("controller", ControllerSettings)):
+        for section, cls in STAGES.items():
             _check_keys(_check_table(data, section, shown), _field_names(cls), section, shown)
         layers.append((current, data))
         base = data.get("inherits")
@@ -520,7 +435,7 @@ def load_agent_preset(name_or_path: str | Path) -> AgentPreset:
     for layer_path, data in reversed(layers):
         _merge(merged, {k: v for k, v in data.items() if k != "inherits"}, origins, layer_path)
 
-    def fail(exc: _FieldError, section: str = "") -> PresetError:
+    def fail(exc: _FieldError | SettingError, section: str = "") -> PresetError:
         dotted = f"{section}{_TOML_KEYS.get(exc.key, exc.key)}"
         origin = origins.get(dotted, path)
         where = _shown(origin, "agents")
@@ -531,21 +446,18 @@ def load_agent_preset(name_or_path: str | Path) -> AgentPreset:
         raise PresetError(
             f'{shown}: class: missing; give it as "module:attr" here or in an inherited preset'
         )
-    try:
-        planner = PlannerSettings(**merged.get("planner", {}))
-    except _FieldError as exc:
-        raise fail(exc, "planner.") from None
-    try:
-        controller = ControllerSettings(**merged.get("controller", {}))
-    except _FieldError as exc:
-        raise fail(exc, "controller.") from None
+    stages = {}
+    for section, cls in STAGES.items():
+        try:
+            stages[section] = cls(**merged.get(section, {}))
+        except SettingError as exc:
+            raise fail(exc, f"{section}.") from None
     try:
         return AgentPreset(
             name=path.stem,
             path=path,
             agent_class=merged["class"],
-            planner=planner,
-            controller=controller,
+            settings=AgentSettings(**stages),
             description=merged.get("description", ""),
             inherits=tuple(p.stem for p, _ in layers[1:]),
         )
@@ -600,16 +512,12 @@ def _jsonable(value: Any) -> Any:
     return value
 
 
-def _settings(settings: PlannerSettings | ControllerSettings) -> dict[str, Any]:
-    return {f.name: getattr(settings, f.name) for f in fields(settings)}
-
-
 def preset_record(preset: EnvPreset | AgentPreset) -> dict[str, Any]:
     """A JSON-ready dict of the resolved ``preset`` (paths as strings) for a run's record.
 
     >>> record = preset_record(load_agent_preset("vg"))
-    >>> record["kind"], record["class"], record["planner"]["method"]
-    ('agent', 'esovg_drive.agents:PlanningAgent', 'vg')
+    >>> record["kind"], record["class"], record["settings"]["planning"]["method"]
+    ('agent', 'esovg_drive.driving:PlanningAgent', 'vg')
     """
     if isinstance(preset, EnvPreset):
         return {
@@ -629,7 +537,6 @@ def preset_record(preset: EnvPreset | AgentPreset) -> dict[str, Any]:
             "description": preset.description,
             "class": preset.agent_class,
             "inherits": list(preset.inherits),
-            "planner": _settings(preset.planner),
-            "controller": _settings(preset.controller),
+            "settings": preset.settings.as_dict(),
         }
     raise TypeError(f"preset: expected an EnvPreset or an AgentPreset, got {preset!r}")

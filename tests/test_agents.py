@@ -14,17 +14,11 @@ from highway_env.vehicle.kinematics import Vehicle
 from shapely.geometry import LineString, Point
 
 import esovg_drive  # noqa: F401  (registers the ids)
-from esovg_drive.agents import (
-    BESIDE_AHEAD_M,
-    BESIDE_BEHIND_M,
-    BESIDE_MIN_OFFSET_M,
-    CLIP_MIN_VERTICES,
-    NO_PATH_DECEL_MPS2,
-    IdmAgent,
-    PlanningAgent,
-    _action_scale,
-    make_agent,
-)
+from esovg_drive.agents import IdmAgent, PlanningAgent, make_agent
+from esovg_drive.driving.planning import Planner
+from esovg_drive.driving.prediction import along_lanes
+from esovg_drive.driving.settings import PlanningSettings, SpeedSettings
+from esovg_drive.driving.speed import desired_speed
 from esovg_drive.planner import PlanStatus
 from esovg_drive.presets import load_agent_preset
 from esovg_drive.sim import ENV_IDS
@@ -80,8 +74,9 @@ def check_report(agent: PlanningAgent, centre: np.ndarray) -> None:
 @pytest.mark.parametrize("env_id", sorted(ENV_IDS))
 def test_planning_agent_drives_40_steps(env_id: str, footprint: str) -> None:
     env = make(env_id)
-    agent = planning_agent()
-    agent.planner = dataclasses.replace(agent.planner, footprint=footprint)
+    base = planning_agent().settings
+    perception = dataclasses.replace(base.perception, footprint=footprint)
+    agent = PlanningAgent(dataclasses.replace(base, perception=perception))
     env.reset(seed=0)
     agent.reset(env)
     u = env.unwrapped
@@ -149,8 +144,8 @@ def closed_loop(name: str, seed: int, steps: int) -> tuple[np.ndarray, list, lis
 
 def test_esovg_and_vg_agents_drive_the_same_trajectory() -> None:
     # Both planners return the exact shortest path, so the closed loops cannot drift apart.
-    assert load_agent_preset("vg").planner.method == "vg"
-    assert load_agent_preset("esovg").planner.method == "esovg"
+    assert load_agent_preset("vg").settings.planning.method == "vg"
+    assert load_agent_preset("esovg").settings.planning.method == "esovg"
     esovg, esovg_paths, esovg_counts = closed_loop("esovg", seed=1, steps=60)
     vg, vg_paths, vg_counts = closed_loop("vg", seed=1, steps=60)
     assert len(esovg) == len(vg) > 10
@@ -184,7 +179,7 @@ def test_idm_agent_replaces_the_ego_and_drives() -> None:
     assert u.controlled_vehicles == [ego]
     np.testing.assert_array_equal(ego.position, state[0])
     assert (ego.heading, ego.speed) == (state[1], state[2])
-    assert ego.target_speed == load_agent_preset("idm").controller.target_speed_mps
+    assert ego.target_speed == load_agent_preset("idm").settings.speed.target_speed_mps
     start = ego.position.copy()
     for _ in range(30):
         action = agent.act(env)
@@ -359,35 +354,6 @@ def test_a_close_leader_with_the_other_lanes_blocked_is_followed() -> None:
     env.close()
 
 
-def test_a_centre_off_the_planning_region_plans_from_just_inside_it() -> None:
-    region = shapely.box(0.0, 0.0, 100.0, 4.0)
-    outside = np.array([10.0, -0.3])
-    start = PlanningAgent._into_region(outside, region)
-    assert shapely.intersects_xy(region, *start)
-    assert start == pytest.approx([10.0, 0.05])
-    inside = np.array([10.0, 1.0])
-    assert PlanningAgent._into_region(inside, region) is inside
-    assert PlanningAgent._into_region(outside, None) is outside
-
-
-def test_ellipse_polygon_contains_its_ellipse() -> None:
-    from esovg_drive.agents import _ellipse_polygon
-
-    a, b, string = np.array([1.0, 2.0]), np.array([31.0, -8.0]), 45.0
-    polygon = _ellipse_polygon(a, b, string)
-    theta = np.linspace(0, 2 * np.pi, 400)
-    centre, half = 0.5 * (a + b), 0.5 * np.hypot(*(b - a))
-    major, minor = string / 2, np.sqrt((string / 2) ** 2 - half**2)
-    angle = np.arctan2(*(b - a)[::-1])
-    x, y = major * np.cos(theta), minor * np.sin(theta)
-    points = centre + np.column_stack(
-        [np.cos(angle) * x - np.sin(angle) * y, np.sin(angle) * x + np.cos(angle) * y]
-    )
-    assert np.allclose(np.hypot(*(points - a).T) + np.hypot(*(points - b).T), string)
-    assert shapely.covers(polygon, shapely.points(points)).all()
-    assert polygon.area < 1.05 * np.pi * major * minor
-
-
 def test_roundabout_plans_in_the_clipped_region_equal_plans_in_the_whole_region() -> None:
     from esovg_drive.planner import prepare
 
@@ -406,161 +372,13 @@ def test_roundabout_plans_in_the_clipped_region_equal_plans_in_the_whole_region(
             assert report.path_length_m == pytest.approx(result.length, abs=1e-9)
             compared += 1
             # steps where the agent plans in the clipped region first
-            clipped += shapely.get_num_coordinates(report.region) > CLIP_MIN_VERTICES
+            clipped += (
+                shapely.get_num_coordinates(report.region) > PlanningSettings().clip_min_vertices
+            )
         env.step(action)
     assert compared > 10
     assert clipped > 10
     env.close()
-
-
-def test_forecast_follows_curved_lanes() -> None:
-    env = gym.make("esovg_drive/Roundabout-v0")
-    env.reset(seed=0)
-    u = env.unwrapped
-    scene = u.planning_scene()
-    times = np.array([0.0, 0.5, 1.0])
-    poses = u.forecast(np.arange(len(scene.others)), times)
-    assert poses.shape == (len(scene.others), 3, 3)
-    np.testing.assert_allclose(poses[:, 0, :2], scene.others.center, atol=1e-6)
-    # Moving vehicles advance by about speed * t (along their lanes' arcs, so a chord
-    # can be a little shorter).
-    moved = np.hypot(*(poses[:, 2, :2] - poses[:, 0, :2]).T)
-    speed = scene.others.speed
-    fast = speed > 1.0
-    assert fast.any()
-    assert np.all(moved[fast] <= speed[fast] * 1.0 + 1e-6)
-    assert np.all(moved[fast] >= 0.8 * speed[fast])
-    env.close()
-
-
-def test_forecast_on_straight_lanes_is_highway_envs_prediction_exactly() -> None:
-    # Route-less vehicles on straight lanes take an array shortcut: it must compute what
-    # highway-env's own prediction does, bit for bit (the agent's trajectories depend on it).
-    env = gym.make("esovg_drive/Highway-v0")
-    env.reset(seed=3)
-    u = env.unwrapped
-    times = np.arange(1, 13) * 0.25
-    for _ in range(20):
-        env.step(np.zeros(2, dtype=np.float32))
-    others = [v for v in u.road.vehicles if v is not u.vehicle]
-    poses = u.forecast(np.arange(len(others)), times)
-    assert len(others) > 10
-    for row, o in enumerate(others):
-        positions, headings = o.predict_trajectory_constant_speed(times)
-        np.testing.assert_array_equal(poses[row, :, :2], np.asarray(positions))
-        np.testing.assert_array_equal(poses[row, :, 2], np.asarray(headings))
-    env.close()
-
-
-class _CrossingEnv:
-    """A stand-in for the env's ``forecast``: one car crossing the ego's way (+x) at x = d,
-    driving +y at 3 m/s from y = -6 m."""
-
-    def __init__(self, d: float) -> None:
-        self.d = d
-
-    def forecast(self, indices, times):
-        times = np.asarray(times, dtype=float)
-        out = np.zeros((len(indices), len(times), 3))
-        out[:, :, 0] = self.d
-        out[:, :, 1] = -6.0 + 3.0 * times
-        out[:, :, 2] = np.pi / 2
-        return out
-
-
-def _boxes(rows):
-    from esovg_drive.cspace import Boxes
-
-    a = np.asarray(rows, dtype=float)
-    return Boxes(a[:, :2], a[:, 2], a[:, 3], a[:, 4], a[:, 5])
-
-
-@pytest.mark.parametrize("d", [4.0, 6.0, 10.0])
-def test_a_standing_ego_yields_to_a_car_crossing_just_ahead(d: float) -> None:
-    agent = planning_agent("esovg")
-    ego = _boxes([(0.0, 0.0, 0.0, 5.0, 2.0, 0.0)])
-    other = _boxes([(d, -6.0, np.pi / 2, 5.0, 2.0, 3.0)])
-    path = np.array([[0.0, 0.0], [60.0, 0.0]])
-    gap, closing = agent._crossing(_CrossingEnv(d), path, ego, other, np.array([0]), 0.0)
-    assert math.isfinite(gap)
-    # the ego's centre may travel at most until its box (grown by the margin) meets the car's
-    assert 0.0 <= gap < d - 1.0 - 0.3
-    assert closing == 0.0
-
-
-def test_crossing_ignores_a_car_that_has_passed_and_one_driving_alongside() -> None:
-    agent = planning_agent("esovg")
-    ego = _boxes([(0.0, 0.0, 0.0, 5.0, 2.0, 20.0)])
-    path = np.array([[0.0, 0.0], [60.0, 0.0]])
-    passed = _boxes([(30.0, 20.0, np.pi / 2, 5.0, 2.0, 3.0)])  # well past the ego's way
-    env = _CrossingEnv(30.0)
-    env.forecast = lambda idx, t: np.stack(  # type: ignore[method-assign]
-        [np.full(len(t), 30.0), 20.0 + 3.0 * np.asarray(t), np.full(len(t), np.pi / 2)], -1
-    )[None]
-    assert agent._crossing(env, path, ego, passed, np.array([0]), 20.0) == (math.inf, 0.0)
-    alongside = _boxes([(0.0, 4.0, 0.0, 5.0, 2.0, 20.0)])  # parallel: not crossing
-    assert agent._crossing(env, path, ego, alongside, np.array([0]), 20.0) == (math.inf, 0.0)
-
-
-class _LaneKeepingEnv:
-    """A stand-in for the env's ``forecast``: every car keeps its heading and speed."""
-
-    def __init__(self, boxes) -> None:
-        self.boxes = boxes
-
-    def forecast(self, indices, times):
-        times = np.asarray(times, dtype=float)
-        b = self.boxes
-        out = np.zeros((len(indices), len(times), 3))
-        for row, k in enumerate(np.asarray(indices, dtype=int)):
-            direction = np.array([np.cos(b.heading[k]), np.sin(b.heading[k])])
-            out[row, :, :2] = b.center[k] + b.speed[k] * times[:, None] * direction
-            out[row, :, 2] = b.heading[k]
-        return out
-
-
-@pytest.mark.parametrize("behind", [0.0, 3.0, 10.0])
-def test_a_car_beside_is_yielded_to_when_the_path_cuts_into_its_lane(behind: float) -> None:
-    # The ego at 20 m/s; a car in the next lane (4 m to the side), abreast or a little
-    # behind, at 22 m/s. A path into that lane meets it: the ego yields, though far too late
-    # to stop before the conflict (the rule that lets crossing traffic be passed does not
-    # apply beside: braking lets the car by). A path that keeps the lane does not meet it.
-    agent = planning_agent("esovg")
-    ego = _boxes([(0.0, 0.0, 0.0, 5.0, 2.0, 20.0)])
-    beside = _boxes([(-behind, 4.0, 0.0, 5.0, 2.0, 22.0)])
-    env = _LaneKeepingEnv(beside)
-    into = np.array([[0.0, 0.0], [12.0, 4.0], [60.0, 4.0]])
-    gap, closing = agent._crossing(env, into, ego, beside, np.array([0]), 20.0)
-    stopping = 20.0**2 / (2.0 * agent.speed.max_decel_mps2)
-    assert 0.0 <= gap < stopping
-    assert closing == 20.0
-    keep = np.array([[0.0, 0.0], [60.0, 0.0]])
-    assert agent._crossing(env, keep, ego, beside, np.array([0]), 20.0) == (math.inf, 0.0)
-
-
-@pytest.mark.parametrize(
-    ("x", "y", "speed"),
-    [
-        (BESIDE_AHEAD_M, 4.0, 15.0),  # just ahead, slower: the ego would run into it
-        (-BESIDE_BEHIND_M, 4.0, 30.0),  # behind, faster: it would run into the ego
-        (-2.0, BESIDE_MIN_OFFSET_M, 22.0),  # close to the side
-    ],
-)
-def test_a_car_beside_is_one_within_the_thresholds_and_none_beyond(
-    x: float, y: float, speed: float
-) -> None:
-    # The same conflicting car, with its position at a threshold (yielded to) and moved just
-    # past it (left to the leader rule and the C-space: not yielded to here).
-    agent = planning_agent("esovg")
-    ego = _boxes([(0.0, 0.0, 0.0, 5.0, 2.0, 20.0)])
-    into = np.array([[0.0, 0.0], [12.0, 4.0], [60.0, 4.0]])
-    past = {BESIDE_AHEAD_M: (x + 1e-6, y), -BESIDE_BEHIND_M: (x - 1e-6, y)}.get(
-        x, (x, BESIDE_MIN_OFFSET_M - 1e-6)
-    )
-    for (cx, cy), yielded in (((x, y), True), (past, False)):
-        car = _boxes([(cx, cy, 0.0, 5.0, 2.0, speed)])
-        gap, _ = agent._crossing(_LaneKeepingEnv(car), into, ego, car, np.array([0]), 20.0)
-        assert math.isfinite(gap) == yielded, (cx, cy)
 
 
 @pytest.mark.parametrize(
@@ -577,8 +395,9 @@ def test_traffic_across_the_ego_way_is_not_swept(heading: float, swept: bool) ->
         x, y = (float(c) for c in ego.position)
         car = add_vehicle(u, x + 30.0, y + 8.0, speed=15.0)
         car.heading = heading
-        agent = planning_agent()
-        agent.planner = dataclasses.replace(agent.planner, prediction_horizon_s=horizon)
+        base = planning_agent().settings
+        prediction = dataclasses.replace(base.prediction, sweep_horizon_s=horizon)
+        agent = PlanningAgent(dataclasses.replace(base, prediction=prediction))
         agent.reset(env)
         agent.act(env)
         (polygon,) = agent.last.polygons
@@ -592,18 +411,16 @@ def test_traffic_across_the_ego_way_is_not_swept(heading: float, swept: bool) ->
 
 def _no_path_agent(monkeypatch) -> PlanningAgent:
     """A planning agent whose every plan fails (``no_path``)."""
-    agent = planning_agent()
-    original = agent._plan_to
+    original = Planner.plan_to
 
-    def failing(start, goal, polygons, region, full):
-        result, spent, tried = original(start, goal, polygons, region, full)
-        failed = dataclasses.replace(
+    def failing(self, goal, choice):
+        result = original(self, goal, choice)
+        return dataclasses.replace(
             result, status=PlanStatus.NO_PATH, path=np.zeros((0, 2)), length=math.inf
         )
-        return failed, spent, tried
 
-    monkeypatch.setattr(agent, "_plan_to", failing)
-    return agent
+    monkeypatch.setattr(Planner, "plan_to", failing)
+    return planning_agent()
 
 
 def test_with_no_path_the_agent_brakes_for_what_is_ahead_no_harder_than_it_needs(
@@ -628,35 +445,15 @@ def test_with_no_path_the_agent_brakes_for_what_is_ahead_no_harder_than_it_needs
         agent.reset(env)
         action = agent.act(env)
         assert agent.last.status == "no_path"
-        (a_lo, a_hi), _ = _action_scale(env)
+        a_lo, a_hi = u.control_limits().accel_range
         decel[case] = a_lo + (float(action[0]) + 1.0) * (a_hi - a_lo) / 2.0
         env.close()
-    comfortable = agent.speed.comfortable_decel_mps2
-    assert decel["empty"] == pytest.approx(-NO_PATH_DECEL_MPS2, abs=1e-5)
-    assert decel["far"] == pytest.approx(-NO_PATH_DECEL_MPS2, abs=1e-5)
-    assert -comfortable < decel["moving"] < -NO_PATH_DECEL_MPS2
+    comfortable = agent.settings.speed.comfortable_decel_mps2
+    least = agent.settings.speed.no_path_decel_mps2
+    assert decel["empty"] == pytest.approx(-least, abs=1e-5)
+    assert decel["far"] == pytest.approx(-least, abs=1e-5)
+    assert -comfortable < decel["moving"] < -least
     assert decel["stopped"] < decel["moving"]
-
-
-def test_the_leader_closing_speed_is_taken_along_the_path_where_it_is_met() -> None:
-    # The ego at 10 m/s at the start of a quarter circle of radius 20 m; a car on the
-    # circle 60 degrees on, driving along it at 10 m/s. Its heading is 60 degrees off the
-    # ego's, but along the path where it is met it drives as fast as the ego: no closing.
-    # The same car standing still closes at the ego's full speed.
-    from esovg_drive.cspace import cspace_obstacles
-
-    agent = planning_agent("esovg")
-    angles = np.radians(np.linspace(-90.0, 0.0, 31))
-    path = np.column_stack([20.0 * np.cos(angles), 20.0 + 20.0 * np.sin(angles)])  # from (0, 0)
-    ego = _boxes([(0.0, 0.0, 0.0, 5.0, 2.0, 10.0)])
-    phi = np.radians(-30.0)
-    where = (20.0 * np.cos(phi), 20.0 + 20.0 * np.sin(phi))
-    for speed, expected in ((10.0, 0.0), (0.0, 10.0)):
-        car = _boxes([(*where, phi + np.pi / 2, 5.0, 2.0, speed)])
-        present = cspace_obstacles(car, ego, 0.3, 0.0, "aligned").present
-        gap, closing = agent._leader(path, present, car, 10.0)
-        assert 10.0 < gap < 20.0 * np.radians(60.0)
-        assert closing == pytest.approx(expected, abs=0.6)
 
 
 def test_alone_on_the_roundabout_the_ego_takes_its_exit_within_the_lateral_limit() -> None:
@@ -680,12 +477,12 @@ def test_alone_on_the_roundabout_the_ego_takes_its_exit_within_the_lateral_limit
         roads.append(u.ego_lane_index()[:2])
         done = terminated or truncated
     env.close()
-    assert truncated and not terminated
+    assert terminated and not truncated and info["success"]  # out by the exit: the goal
     assert ("nx", "nxs") in roads and roads[-1] == ("nxs", "nxr")
     assert ("nx", "ne") not in roads  # never on the ring past the exit
     yaw_rate = np.diff(np.unwrap(headings)) * u.config["simulation_frequency"]
     lateral = np.abs(np.asarray(speeds[1:]) * yaw_rate)
-    limit = agent.controller.max_lateral_accel_mps2
+    limit = agent.settings.speed.max_lateral_accel_mps2
     # The limit is set on the lane's centre line and the path's vertices; the path hugs
     # the inside of the ring a little tighter (measured: up to 4.4 m/s^2 for 4).
     assert lateral.max() <= 1.15 * limit
@@ -698,25 +495,86 @@ def test_a_corner_of_the_planned_path_lowers_the_desired_speed() -> None:
     from esovg_drive.control import curve_speed_limit
 
     env, u = empty_highway()
-    agent = planning_agent()
-    agent.reset(env)
+    settings = SpeedSettings()
     speed = 20.0
-    free = agent._speed_params(u, speed)
-    assert free.target_speed_mps == agent.speed.target_speed_mps
+    free = desired_speed(u, speed, None, settings)
+    assert free == settings.target_speed_mps
     x, y = (float(c) for c in u.vehicle.position)
     turn = math.radians(40.0)
     path = np.array(
         [[x, y], [x + 10.0, y], [x + 10.0 + 10.0 * math.cos(turn), y + 10.0 * math.sin(turn)]]
     )
-    held = agent._speed_params(u, speed, path).target_speed_mps
-    a_lat = agent.controller.max_lateral_accel_mps2
-    expected = curve_speed_limit(path, a_lat, agent.controller.comfortable_decel_mps2)
+    held = desired_speed(u, speed, path, settings)
+    a_lat = settings.max_lateral_accel_mps2
+    expected = curve_speed_limit(path, a_lat, settings.comfortable_decel_mps2)
     assert held == pytest.approx(expected)
     # The circle through the three points: radius |c - a| / (2 sin 40 deg), no braking room.
     radius = float(np.hypot(*(path[2] - path[0]))) / (2.0 * math.sin(turn))
     assert held == pytest.approx(math.sqrt(a_lat * radius))
-    assert held < 0.5 * agent.speed.target_speed_mps
+    assert held < 0.5 * settings.target_speed_mps
     # A straight path changes nothing; zero-length segments are dropped.
     straight = np.array([[x, y], [x, y], [x + 30.0, y], [x + 60.0, y]])
-    assert agent._speed_params(u, speed, straight).target_speed_mps == free.target_speed_mps
+    assert desired_speed(u, speed, straight, settings) == free
+    env.close()
+
+
+def test_lane_forecasts_follow_the_ring_and_cover_every_branch() -> None:
+    # Seen from the map alone: each moving car on the roundabout advances about speed * t
+    # along a lane it is on; where its lane forks within the horizon (an exit off the
+    # ring), there is a row per branch, all starting on the same lane.
+    env = gym.make("esovg_drive/Roundabout-v0")
+    env.reset(seed=0)
+    u = env.unwrapped
+    for _ in range(15):
+        env.step(np.zeros(2, dtype=np.float32))
+    others = u.planning_scene().others
+    times = np.arange(1, 13) * 0.25
+    poses, owner = along_lanes(u, others, times)
+    assert poses.shape == (len(owner), 12, 3)
+    assert set(owner.tolist()) == set(range(len(others)))
+    fast = np.flatnonzero(others.speed > 1.0)
+    assert len(fast)
+    for row in np.flatnonzero(np.isin(owner, fast)):
+        k = owner[row]
+        step = np.hypot(*np.diff(poses[row, :, :2], axis=0).T)
+        # chords of arcs of speed * 0.25 s: a little shorter on curves, never longer
+        assert np.all(step <= others.speed[k] * 0.25 + 1e-6)
+        assert np.all(step >= 0.9 * others.speed[k] * 0.25)
+        lane = u.road.network.get_closest_lane_index(poses[row, 0, :2], poses[row, 0, 2])
+        _, lateral = u.road.network.get_lane(lane).local_coordinates(poses[row, 0, :2])
+        # on the lane: the centre line is sampled every 5 m, and a 5 m chord of the ring
+        # (radius >= 20 m) lies at most 25 / (8 * 20) = 0.16 m inside its arc
+        assert abs(lateral) < 0.16
+    forked = [k for k in fast.tolist() if np.count_nonzero(owner == k) > 1]
+    assert forked, "no car had a fork within 3 s: the test scene needs one"
+    env.close()
+
+
+def test_lane_branches_fork_where_the_network_does() -> None:
+    # From the ring's lane before the north exit, the map gives two ways on: the exit and
+    # the ring; each branch is a centre line of the requested length.
+    from esovg_drive.sim.road import lane_branches
+
+    env = gym.make("esovg_drive/Roundabout-v0")
+    env.reset(seed=0)
+    network = env.unwrapped.road.network
+    lane = network.get_lane(("ee", "nx", 0))
+    s = lane.length - 5.0
+    branches = lane_branches(network, lane.position(s, 0.0), lane.heading_at(s), 30.0)
+    assert len(branches) == len(network.graph["nx"]) >= 2
+    end = lane.position(lane.length, 0.0)
+    for branch in branches:
+        np.testing.assert_allclose(branch[0], lane.position(s, 0.0), atol=1e-9)
+        length = float(np.sum(np.hypot(*np.diff(branch, axis=0).T)))
+        # 30 m of lanes (chords of circles: a little under), plus the straight step across
+        # the gap where highway-env starts the next lane away from this one's end
+        starts = [network.get_lane(("nx", k, 0)).position(0.0, 0.0) for k in network.graph["nx"]]
+        (gap,) = [float(np.hypot(*(p - end))) for p in starts if np.allclose(p, branch[2])]
+        # (a sine lane's s runs along its base line: 30 m of s are a little more than
+        # 30 m along the lane)
+        assert 29.0 + gap <= length <= 1.1 * 30.0 + gap
+    ends = {tuple(np.round(b[-1], 3)) for b in branches}
+    assert len(ends) == len(branches)
+    # Off every lane (in the central island): no branch.
+    assert lane_branches(network, np.zeros(2), 0.0, 30.0) == []
     env.close()

@@ -75,7 +75,8 @@ def test_configurations_are_named_variants_of_the_presets() -> None:
     c = by_name["highway-v10--esovg-r30--h90"]
     assert c.env.config["vehicles_count"] == 10 and c.env.name == "highway-v10"
     assert c.env.config["lanes_count"] == 4  # the rest of the preset's config is kept
-    assert (c.agent.planner.method, c.agent.planner.rho_deg, c.agent.planner.horizon_m) == (
+    stages = c.agent.settings
+    assert (stages.planning.method, stages.planning.rho_deg, stages.targets.horizon_m) == (
         "esovg", 30.0, 90.0,
     )  # fmt: skip
     assert c.is_density and c.env_preset == "highway"

@@ -176,7 +176,7 @@ def test_resume_refuses_other_settings_naming_them(
     assert code == 2
     err = capsys.readouterr().err
     assert "resume" in err
-    for key in ("seed", "max_steps", "agent.planner.method", "agent.name"):
+    for key in ("seed", "max_steps", "agent.settings.planning.method", "agent.name"):
         assert key in err
     assert (out / "episodes.csv").read_text() == before
 

@@ -19,12 +19,17 @@ from typing import Any
 import pytest
 
 from esovg_drive import presets
+from esovg_drive.driving.settings import (
+    AgentSettings,
+    PlanningSettings,
+    SettingError,
+    SpeedSettings,
+    TargetSettings,
+)
 from esovg_drive.planner import PlanResult
 from esovg_drive.presets import (
     AgentPreset,
-    ControllerSettings,
     EnvPreset,
-    PlannerSettings,
     PresetError,
     list_presets,
     load_agent_preset,
@@ -36,7 +41,7 @@ from esovg_drive.presets import (
 )
 
 REPO = Path(__file__).resolve().parent.parent
-ENVS = ["highway", "highway-dense", "merge", "roundabout"]
+ENVS = ["highway", "highway-dense", "merge", "roundabout", "roundabout-empty"]
 AGENTS = ["esovg", "idm", "vg"]
 CLASS = 'class = "esovg_drive.agents:PlanningAgent"\n'
 
@@ -79,10 +84,9 @@ def test_every_agent_preset_loads(name: str) -> None:
     assert isinstance(preset, AgentPreset)
     assert preset.name == name
     assert preset.path == preset_dir("agents") / f"{name}.toml"
-    assert re.fullmatch(r"esovg_drive\.agents:\w+", preset.agent_class)
+    assert re.fullmatch(r"esovg_drive\.(driving|sim\.baseline):\w+", preset.agent_class)
     assert preset.description
-    assert isinstance(preset.planner, PlannerSettings)
-    assert isinstance(preset.controller, ControllerSettings)
+    assert isinstance(preset.settings, AgentSettings)
 
 
 def test_env_preset_contents() -> None:
@@ -102,38 +106,42 @@ def test_env_preset_contents() -> None:
     roundabout = load_env_preset("roundabout")
     assert (roundabout.id, dict(roundabout.config)) == (
         "esovg_drive/Roundabout-v0",
-        {"duration": 11},
+        {"duration": 20},
+    )
+    empty = load_env_preset("roundabout-empty")
+    assert (empty.id, dict(empty.config)) == (
+        "esovg_drive/Roundabout-v0",
+        {"other_vehicles": False, "duration": 20},
     )
 
 
 def test_agent_preset_contents() -> None:
     esovg = load_agent_preset("esovg")
-    assert esovg.agent_class == "esovg_drive.agents:PlanningAgent"
-    assert esovg.planner == PlannerSettings()
-    assert esovg.controller == ControllerSettings()
+    assert esovg.agent_class == "esovg_drive.driving:PlanningAgent"
+    assert esovg.settings == AgentSettings()
     assert esovg.inherits == ()
     idm = load_agent_preset("idm")
-    assert idm.agent_class == "esovg_drive.agents:IdmAgent"
+    assert idm.agent_class == "esovg_drive.sim.baseline:IdmAgent"
     assert "IDM/MOBIL" in idm.description
-    assert idm.controller.target_speed_mps == 25.0
+    assert idm.settings.speed.target_speed_mps == 25.0
 
 
 def test_vg_inherits_esovg_except_method() -> None:
     esovg, vg = load_agent_preset("esovg"), load_agent_preset("vg")
     assert vg.inherits == ("esovg",)
-    assert vg.planner.method == "vg"
-    assert vg.planner == dataclasses.replace(esovg.planner, method="vg")
-    assert vg.controller == esovg.controller
+    assert vg.settings.planning.method == "vg"
+    planning = dataclasses.replace(esovg.settings.planning, method="vg")
+    assert vg.settings == dataclasses.replace(esovg.settings, planning=planning)
     assert vg.agent_class == esovg.agent_class
     assert vg.description != esovg.description
 
 
-def test_settings_are_floats() -> None:
-    # The TOML files write some settings as integers; the dataclasses hold floats.
-    planner = load_agent_preset("esovg").planner
-    for f in dataclasses.fields(planner):
-        if f.name not in ("method", "footprint"):  # the two string settings
-            assert type(getattr(planner, f.name)) is float, f.name
+def test_settings_are_floats(tmp_path: Path) -> None:
+    # The TOML files may write float settings as integers; the dataclasses hold floats.
+    path = write(tmp_path / "a.toml", CLASS + "[planning]\nrho_deg = 30\nellipse_sides = 12\n")
+    planning = load_agent_preset(path).settings.planning
+    assert type(planning.rho_deg) is float
+    assert type(planning.ellipse_sides) is int
 
 
 # ---------------------------------------------------------------------------------------------
@@ -158,7 +166,7 @@ def test_by_path_equals_by_name(kind: str, name: str, monkeypatch: pytest.Monkey
 def test_loading_from_another_directory(tmp_path: Path, monkeypatch: pytest.MonkeyPatch) -> None:
     monkeypatch.chdir(tmp_path)
     assert load_env_preset("highway").path == REPO / "envs" / "highway.toml"
-    assert load_agent_preset("vg").planner.method == "vg"
+    assert load_agent_preset("vg").settings.planning.method == "vg"
     write(tmp_path / "my.toml", 'id = "esovg_drive/Highway-v0"\n')
     mine = load_env_preset("my.toml")
     assert (mine.name, mine.path) == ("my", tmp_path / "my.toml")
@@ -180,7 +188,8 @@ def test_resolve_preset_path() -> None:
 
 def test_unknown_name_lists_the_choices() -> None:
     with error(
-        "unknown env preset 'hiway'; choose from: highway, highway-dense, merge, roundabout"
+        "unknown env preset 'hiway'; choose from: highway, highway-dense, merge, roundabout, "
+        "roundabout-empty"
     ):
         load_env_preset("hiway")
     with error("unknown agent preset 'esvog'; choose from: esovg, idm, vg"):
@@ -223,10 +232,10 @@ def test_preset_dir_missing(tmp_path: Path, monkeypatch: pytest.MonkeyPatch) -> 
 
 def test_shipped_files_are_named_by_kind(tmp_path: Path, monkeypatch: pytest.MonkeyPatch) -> None:
     package = tmp_path / "esovg_drive"
-    write(package / "_presets" / "agents" / "esovg.toml", CLASS + "[planner]\nrho_deg = 95\n")
+    write(package / "_presets" / "agents" / "esovg.toml", CLASS + "[planning]\nrho_deg = 95\n")
     write(package / "_presets" / "agents" / "vg.toml", 'inherits = "esovg"\n')
     monkeypatch.setattr(presets, "_PACKAGE_DIR", package)
-    message = "agents/esovg.toml: planner.rho_deg: must lie in (0, 90), got 95"
+    message = "agents/esovg.toml: planning.rho_deg: must lie in (0, 90), got 95"
     with pytest.raises(PresetError, match=f"^{re.escape(message)}$"):
         load_agent_preset("esovg")
     with error(f"{message} (inherited by agents/vg.toml)"):
@@ -234,8 +243,8 @@ def test_shipped_files_are_named_by_kind(tmp_path: Path, monkeypatch: pytest.Mon
 
 
 def test_other_files_are_named_by_path(tmp_path: Path) -> None:
-    bad = write(tmp_path / "bad.toml", CLASS + "[planner]\nrho_deg = 95\n")
-    with error(f"{bad}: planner.rho_deg"):
+    bad = write(tmp_path / "bad.toml", CLASS + "[planning]\nrho_deg = 95\n")
+    with error(f"{bad}: planning.rho_deg"):
         load_agent_preset(bad)
     assert presets._shown(preset_dir("agents") / "esovg.toml", "agents") == "agents/esovg.toml"
 
@@ -253,38 +262,40 @@ def test_unknown_top_level_key(tmp_path: Path) -> None:
         load_agent_preset(agent)
 
 
-def test_unknown_planner_key(tmp_path: Path) -> None:
-    path = write(tmp_path / "a.toml", CLASS + "[planner]\nrho = 30\n")
-    with error(f"{path}: planner.rho: unknown key; valid [planner] keys: method, rho_deg, "):
+def test_unknown_planning_key(tmp_path: Path) -> None:
+    path = write(tmp_path / "a.toml", CLASS + "[planning]\nrho = 30\n")
+    with error(f"{path}: planning.rho: unknown key; valid [planning] keys: method, rho_deg, "):
         load_agent_preset(path)
 
 
-def test_unknown_controller_key(tmp_path: Path) -> None:
-    path = write(tmp_path / "a.toml", CLASS + "[controller]\ntarget_speed = 30\n")
-    with error(f"{path}: controller.target_speed: unknown key; valid [controller] keys: "):
+def test_unknown_speed_key(tmp_path: Path) -> None:
+    path = write(tmp_path / "a.toml", CLASS + "[speed]\ntarget_speed = 30\n")
+    with error(f"{path}: speed.target_speed: unknown key; valid [speed] keys: "):
         load_agent_preset(path)
 
 
 def test_unknown_key_in_a_base_names_the_base(tmp_path: Path) -> None:
-    base = write(tmp_path / "base.toml", CLASS + "[planner]\nrho = 30\n")
+    base = write(tmp_path / "base.toml", CLASS + "[planning]\nrho = 30\n")
     child = write(tmp_path / "child.toml", 'inherits = "base.toml"\n')
-    with error(f"{base}: planner.rho: unknown key"):
+    with error(f"{base}: planning.rho: unknown key"):
         load_agent_preset(child)
 
 
 @pytest.mark.parametrize(
     ("body", "key"),
     [
-        ('[planner]\nrho_deg = "20"', "planner.rho_deg: expected a number, got '20'"),
-        ("[planner]\nrho_deg = true", "planner.rho_deg: expected a number, got True"),
-        ("[planner]\nhorizon_m = [60]", "planner.horizon_m: expected a number, got [60]"),
-        ("[planner]\nmethod = 3", "planner.method: expected one of 'esovg', 'esovg-add', 'vg'"),
-        ('[planner]\nmethod = "astar"', "planner.method: expected one of"),
-        ("[planner.rho_deg]\nx = 1", "planner.rho_deg: expected a number, got {'x': 1}"),
-        ('[controller]\nmin_gap_m = "5"', "controller.min_gap_m: expected a number"),
-        ("[controller]\ntime_headway_s = false", "controller.time_headway_s: expected a number"),
-        ("planner = 3", "planner: expected a table, got 3"),
-        ('controller = "x"', "controller: expected a table, got 'x'"),
+        ('[planning]\nrho_deg = "20"', "planning.rho_deg: expected a number, got '20'"),
+        ("[planning]\nrho_deg = true", "planning.rho_deg: expected a number, got True"),
+        ("[targets]\nhorizon_m = [60]", "targets.horizon_m: expected a number, got [60]"),
+        ("[planning]\nmethod = 3", "planning.method: expected one of 'esovg', 'esovg-add', 'vg'"),
+        ('[planning]\nmethod = "astar"', "planning.method: expected one of"),
+        ("[planning.rho_deg]\nx = 1", "planning.rho_deg: expected a number, got {'x': 1}"),
+        ('[speed]\nmin_gap_m = "5"', "speed.min_gap_m: expected a number"),
+        ("[speed]\ntime_headway_s = false", "speed.time_headway_s: expected a number"),
+        ("[prediction]\nlane_steps = 2.5", "prediction.lane_steps: expected an integer, got 2.5"),
+        ('[perception]\nfootprint = "round"', "perception.footprint: expected one of 'exact'"),
+        ("planning = 3", "planning: expected a table, got 3"),
+        ('speed = "x"', "speed: expected a table, got 'x'"),
         ("description = 3", "description: expected a string, got 3"),
         ("inherits = 3", "inherits: expected a preset name or a path"),
     ],
@@ -350,36 +361,36 @@ def test_env_max_steps_and_nested_config(tmp_path: Path) -> None:
 
 def test_ints_are_accepted_for_floats(tmp_path: Path) -> None:
     path = write(
-        tmp_path / "a.toml", CLASS + "[planner]\nrho_deg = 30\n[controller]\nmin_gap_m = 0\n"
+        tmp_path / "a.toml", CLASS + "[planning]\nrho_deg = 30\n[speed]\nmin_gap_m = 0\n"
     )
     preset = load_agent_preset(path)
-    assert preset.planner.rho_deg == 30.0
-    assert type(preset.planner.rho_deg) is float
-    assert type(preset.controller.min_gap_m) is float
+    assert preset.settings.planning.rho_deg == 30.0
+    assert type(preset.settings.planning.rho_deg) is float
+    assert type(preset.settings.speed.min_gap_m) is float
 
 
 @pytest.mark.parametrize(
     ("body", "message"),
     [
-        ("[planner]\nrho_deg = 95", "planner.rho_deg: must lie in (0, 90), got 95"),
-        ("[planner]\nrho_deg = 0", "planner.rho_deg: must lie in (0, 90), got 0"),
-        ("[planner]\nrho_deg = 90.0", "planner.rho_deg: must lie in (0, 90), got 90.0"),
-        ("[planner]\nrho_deg = nan", "planner.rho_deg: must be finite, got nan"),
-        ("[planner]\nrho_step_deg = 0", "planner.rho_step_deg: must be > 0, got 0"),
-        ("[planner]\nhorizon_m = -1", "planner.horizon_m: must be > 0, got -1"),
-        ("[planner]\nhorizon_m = inf", "planner.horizon_m: must be finite, got inf"),
-        ("[planner]\nmin_horizon_m = 0", "planner.min_horizon_m: must be > 0, got 0"),
-        ("[planner]\nhorizon_m = 10", "planner.min_horizon_m: must be <= horizon_m (10.0)"),
-        ("[planner]\nsafety_margin_m = -0.1", "planner.safety_margin_m: must be >= 0, got -0.1"),
-        ("[planner]\nprediction_horizon_s = -1", "planner.prediction_horizon_s: must be >= 0"),
-        ("[planner]\nlane_change_cost_m = -2", "planner.lane_change_cost_m: must be >= 0"),
-        ("[controller]\nlookahead_gain_s = -0.1", "controller.lookahead_gain_s: must be >= 0"),
-        ("[controller]\nlookahead_min_m = 0", "controller.lookahead_min_m: must be > 0, got 0"),
-        ("[controller]\ntarget_speed_mps = 0", "controller.target_speed_mps: must be > 0"),
-        ("[controller]\nmax_accel_mps2 = -3", "controller.max_accel_mps2: must be > 0"),
-        ("[controller]\ncomfortable_decel_mps2 = 0", "controller.comfortable_decel_mps2: must"),
-        ("[controller]\ntime_headway_s = -1", "controller.time_headway_s: must be >= 0"),
-        ("[controller]\nmin_gap_m = -inf", "controller.min_gap_m: must be finite, got -inf"),
+        ("[planning]\nrho_deg = 95", "planning.rho_deg: must lie in (0, 90), got 95"),
+        ("[planning]\nrho_deg = 0", "planning.rho_deg: must lie in (0, 90), got 0"),
+        ("[planning]\nrho_deg = 90.0", "planning.rho_deg: must lie in (0, 90), got 90.0"),
+        ("[planning]\nrho_deg = nan", "planning.rho_deg: must be finite, got nan"),
+        ("[planning]\nrho_step_deg = 0", "planning.rho_step_deg: must lie in (0, inf), got 0"),
+        ("[targets]\nhorizon_m = -1", "targets.horizon_m: must lie in (0, inf), got -1"),
+        ("[targets]\nhorizon_m = inf", "targets.horizon_m: must be finite, got inf"),
+        ("[targets]\nmin_horizon_m = 0", "targets.min_horizon_m: must lie in (0, inf)"),
+        ("[targets]\nhorizon_m = 10", "targets.min_horizon_m: must be <= horizon_m (10.0)"),
+        ("[perception]\nsafety_margin_m = -0.1", "perception.safety_margin_m: must lie in [0,"),
+        ("[prediction]\nsweep_horizon_s = -1", "prediction.sweep_horizon_s: must lie in [0, inf)"),
+        ("[targets]\nlane_change_cost_m = -2", "targets.lane_change_cost_m: must lie in [0,"),
+        ("[tracking]\nlookahead_gain_s = -0.1", "tracking.lookahead_gain_s: must lie in [0, inf)"),
+        ("[tracking]\nlookahead_min_m = 0", "tracking.lookahead_min_m: must lie in (0, inf)"),
+        ("[speed]\ntarget_speed_mps = 0", "speed.target_speed_mps: must lie in (0, inf)"),
+        ("[speed]\nmax_accel_mps2 = -3", "speed.max_accel_mps2: must lie in (0, inf)"),
+        ("[speed]\ncomfortable_decel_mps2 = 0", "speed.comfortable_decel_mps2: must"),
+        ("[speed]\ntime_headway_s = -1", "speed.time_headway_s: must lie in [0, inf)"),
+        ("[speed]\nmin_gap_m = -inf", "speed.min_gap_m: must be finite, got -inf"),
     ],
 )
 def test_out_of_range_values_name_the_key(tmp_path: Path, body: str, message: str) -> None:
@@ -393,32 +404,36 @@ def test_edges_of_the_ranges_are_accepted(tmp_path: Path) -> None:
         tmp_path / "a.toml",
         CLASS
         + """\
-        [planner]
+        [planning]
         rho_deg = 89.9
+        [targets]
         horizon_m = 15
         min_horizon_m = 15
-        safety_margin_m = 0
-        prediction_horizon_s = 0
         lane_change_cost_m = 0
-        [controller]
+        [perception]
+        safety_margin_m = 0
+        [prediction]
+        sweep_horizon_s = 0
+        [tracking]
         lookahead_gain_s = 0
+        [speed]
         time_headway_s = 0
         min_gap_m = 0
         """,
     )
     preset = load_agent_preset(path)
-    assert preset.planner.min_horizon_m == preset.planner.horizon_m == 15.0
+    assert preset.settings.targets.min_horizon_m == preset.settings.targets.horizon_m == 15.0
 
 
 def test_the_dataclasses_check_their_fields() -> None:
-    with error("rho_deg: must lie in (0, 90), got 95"):
-        PlannerSettings(rho_deg=95)
-    with error("target_speed_mps: expected a number, got '25'"):
-        ControllerSettings(target_speed_mps="25")  # type: ignore[arg-type]
+    with pytest.raises(SettingError, match=re.escape("rho_deg: must lie in (0, 90), got 95")):
+        PlanningSettings(rho_deg=95)
+    with pytest.raises(SettingError, match="target_speed_mps: expected a number, got '25'"):
+        SpeedSettings(target_speed_mps="25")  # type: ignore[arg-type]
     with error("max_steps: must be a positive integer, got -1"):
         EnvPreset("e", Path("/e.toml"), "a/B-v0", {}, max_steps=-1)
     with error("agent_class: expected 'module:attr', got 'x'"):
-        AgentPreset("a", Path("/a.toml"), "x", PlannerSettings(), ControllerSettings())
+        AgentPreset("a", Path("/a.toml"), "x", AgentSettings())
     assert issubclass(PresetError, ValueError)
 
 
@@ -431,15 +446,15 @@ def test_inherit_from_a_path_relative_to_the_file(
 ) -> None:
     write(
         tmp_path / "base" / "base.toml",
-        CLASS + 'description = "base"\n[planner]\nrho_deg = 30\nhorizon_m = 80\n',
+        CLASS + 'description = "base"\n[planning]\nrho_deg = 30\n[targets]\nhorizon_m = 80\n',
     )
     write(
         tmp_path / "mid" / "mid.toml",
-        'inherits = "../base/base.toml"\n[planner]\nhorizon_m = 70\n[controller]\nmin_gap_m = 3\n',
+        'inherits = "../base/base.toml"\n[targets]\nhorizon_m = 70\n[speed]\nmin_gap_m = 3\n',
     )
     leaf = write(
         tmp_path / "leaf" / "leaf.toml",
-        'inherits = "../mid/mid.toml"\n[planner]\nmethod = "esovg-add"\n',
+        'inherits = "../mid/mid.toml"\n[planning]\nmethod = "esovg-add"\n',
     )
     elsewhere = tmp_path / "elsewhere"
     elsewhere.mkdir()
@@ -449,15 +464,18 @@ def test_inherit_from_a_path_relative_to_the_file(
     assert preset.name == "leaf"
     assert preset.description == "base"
     assert preset.agent_class == "esovg_drive.agents:PlanningAgent"
-    assert preset.planner == PlannerSettings(method="esovg-add", rho_deg=30, horizon_m=70)
-    assert preset.controller == ControllerSettings(min_gap_m=3)
+    assert preset.settings == AgentSettings(
+        planning=PlanningSettings(method="esovg-add", rho_deg=30),
+        targets=TargetSettings(horizon_m=70),
+        speed=SpeedSettings(min_gap_m=3),
+    )
 
 
 def test_inherit_a_shipped_preset_from_a_user_file(tmp_path: Path) -> None:
-    path = write(tmp_path / "wide.toml", 'inherits = "vg"\n[planner]\nrho_deg = 40\n')
+    path = write(tmp_path / "wide.toml", 'inherits = "vg"\n[planning]\nrho_deg = 40\n')
     preset = load_agent_preset(path)
     assert preset.inherits == ("vg", "esovg")
-    assert (preset.planner.method, preset.planner.rho_deg) == ("vg", 40.0)
+    assert (preset.settings.planning.method, preset.settings.planning.rho_deg) == ("vg", 40.0)
     assert preset.agent_class == load_agent_preset("esovg").agent_class
 
 
@@ -477,13 +495,13 @@ def test_bad_inherits_names_the_file(tmp_path: Path) -> None:
 
 
 def test_bad_inherited_value_names_the_file_it_is_in(tmp_path: Path) -> None:
-    base = write(tmp_path / "base.toml", CLASS + "[planner]\nrho_deg = 95\n")
+    base = write(tmp_path / "base.toml", CLASS + "[planning]\nrho_deg = 95\n")
     child = write(tmp_path / "child.toml", 'inherits = "base.toml"\n')
-    with error(f"{base}: planner.rho_deg: must lie in (0, 90), got 95 (inherited by {child})"):
+    with error(f"{base}: planning.rho_deg: must lie in (0, 90), got 95 (inherited by {child})"):
         load_agent_preset(child)
     # The child can fix it.
-    fixed = write(tmp_path / "fixed.toml", 'inherits = "base.toml"\n[planner]\nrho_deg = 25\n')
-    assert load_agent_preset(fixed).planner.rho_deg == 25.0
+    fixed = write(tmp_path / "fixed.toml", 'inherits = "base.toml"\n[planning]\nrho_deg = 25\n')
+    assert load_agent_preset(fixed).settings.planning.rho_deg == 25.0
 
 
 def test_inheritance_cycle(tmp_path: Path) -> None:
@@ -499,7 +517,7 @@ def test_inheritance_cycle(tmp_path: Path) -> None:
 
 
 def test_class_missing_after_inheritance(tmp_path: Path) -> None:
-    write(tmp_path / "base.toml", "[planner]\nrho_deg = 30\n")
+    write(tmp_path / "base.toml", "[planning]\nrho_deg = 30\n")
     child = write(tmp_path / "child.toml", 'inherits = "base.toml"\n')
     with error(f"{child}: class: missing"):
         load_agent_preset(child)
@@ -507,7 +525,7 @@ def test_class_missing_after_inheritance(tmp_path: Path) -> None:
         load_agent_preset(write(tmp_path / "none.toml", 'description = "no class"\n'))
     # Given in the child only: fine.
     ok = write(tmp_path / "ok.toml", CLASS + 'inherits = "base.toml"\n')
-    assert load_agent_preset(ok).planner.rho_deg == 30.0
+    assert load_agent_preset(ok).settings.planning.rho_deg == 30.0
 
 
 # ---------------------------------------------------------------------------------------------
@@ -574,10 +592,10 @@ def test_preset_record_is_json(kind: str, name: str) -> None:
 
 def test_preset_record_contents(tmp_path: Path) -> None:
     vg = preset_record(load_agent_preset("vg"))
-    assert vg["class"] == "esovg_drive.agents:PlanningAgent"
+    assert vg["class"] == "esovg_drive.driving:PlanningAgent"
     assert vg["inherits"] == ["esovg"]
-    assert vg["planner"] == dataclasses.asdict(load_agent_preset("vg").planner)
-    assert vg["controller"]["target_speed_mps"] == 25.0
+    assert vg["settings"] == dataclasses.asdict(load_agent_preset("vg").settings)
+    assert vg["settings"]["speed"]["target_speed_mps"] == 25.0
     highway = preset_record(load_env_preset("highway"))
     assert highway["id"] == "esovg_drive/Highway-v0"
     assert highway["config"] == {"lanes_count": 4, "vehicles_count": 50, "duration": 40}
@@ -587,7 +605,7 @@ def test_preset_record_contents(tmp_path: Path) -> None:
     record = preset_record(load_env_preset(path))
     assert json.loads(json.dumps(record))["config"] == {"when": "2024-05-01T12:00:00"}
     with pytest.raises(TypeError, match="preset: expected"):
-        preset_record(PlannerSettings())  # type: ignore[arg-type]
+        preset_record(PlanningSettings())  # type: ignore[arg-type]
 
 
 def test_presets_are_frozen_and_config_is_read_only() -> None:
@@ -596,9 +614,9 @@ def test_presets_are_frozen_and_config_is_read_only() -> None:
         (env, "id"),
         (env, "config"),
         (agent, "agent_class"),
-        (agent, "planner"),
-        (agent.planner, "rho_deg"),
-        (agent.controller, "target_speed_mps"),
+        (agent, "settings"),
+        (agent.settings.planning, "rho_deg"),
+        (agent.settings.speed, "target_speed_mps"),
     ]:
         with pytest.raises(dataclasses.FrozenInstanceError):
             setattr(obj, name, None)
@@ -629,8 +647,8 @@ def test_presets_hash_pickle_and_copy() -> None:
         assert copy.deepcopy(preset) == preset
     error_ = PresetError("x")
     assert str(pickle.loads(pickle.dumps(error_))) == "x"
-    with pytest.raises(PresetError) as info:
-        PlannerSettings(rho_deg=95)
+    with pytest.raises(SettingError) as info:
+        PlanningSettings(rho_deg=95)
     assert str(pickle.loads(pickle.dumps(info.value))) == str(info.value)
 
 

@@ -136,9 +136,10 @@ def test_run_json_records_presets_and_versions(highway_run) -> None:
     esovg = load_agent_preset("esovg")
     assert agent["name"] == "esovg"
     assert agent["class"] == esovg.agent_class
-    assert agent["planner"]["method"] == "esovg"
-    assert agent["planner"]["horizon_m"] == esovg.planner.horizon_m
-    assert agent["controller"]["target_speed_mps"] == esovg.controller.target_speed_mps
+    assert agent["settings"]["planning"]["method"] == "esovg"
+    assert agent["settings"]["targets"]["horizon_m"] == esovg.settings.targets.horizon_m
+    speed = agent["settings"]["speed"]["target_speed_mps"]
+    assert speed == esovg.settings.speed.target_speed_mps
     assert (settings["episodes"], settings["seed"], settings["max_steps"]) == (2, 3, 15)
 
 
@@ -201,9 +202,9 @@ def test_a_bad_env_preset_exits_2_naming_the_key(tmp_path: Path, capsys) -> None
 
 def test_a_bad_agent_preset_exits_2_naming_the_dotted_key(tmp_path: Path, capsys) -> None:
     bad = tmp_path / "bad-agent.toml"
-    bad.write_text('inherits = "esovg"\n[planner]\nhorizon_metres = 50\n')
+    bad.write_text('inherits = "esovg"\n[targets]\nhorizon_metres = 50\n')
     assert run_cli(tmp_path / "o", agent=str(bad)) == 2
-    assert "planner.horizon_metres" in capsys.readouterr().err
+    assert "targets.horizon_metres" in capsys.readouterr().err
 
 
 # --- failures during a run ----------------------------------------------------------------------
@@ -293,7 +294,7 @@ def test_episodes_csv_counts_the_dropped_polygons(tmp_path) -> None:
             return action
 
     env = make_env(load_env_preset(small_env_preset(tmp_path)))
-    agent = Trapped(load_agent_preset("esovg").planner, load_agent_preset("esovg").controller)
+    agent = Trapped(load_agent_preset("esovg").settings)
     result = run_episode(env, agent, episode=0, seed=0, max_steps=3)
     env.close()
     assert sum(reported) >= 1  # the agent did drop a polygon

@@ -13,7 +13,7 @@ from pathlib import Path
 import pytest
 
 REPO = Path(__file__).resolve().parents[1]
-ENV_PRESETS = ("highway", "highway-dense", "merge", "roundabout")
+ENV_PRESETS = ("highway", "highway-dense", "merge", "roundabout", "roundabout-empty")
 AGENT_PRESETS = ("esovg", "idm", "vg")
 #: Left out of the copy the wheel is built from: build leftovers (a stale build/lib would
 #: leak into the wheel) and everything that is not part of the package.
@@ -112,7 +112,7 @@ def test_installed_wheel_loads_presets_by_name_from_anywhere(wheel: Path, tmp_pa
         "import esovg_drive\n"
         "from esovg_drive.presets import load_env_preset, load_agent_preset, preset_dir\n"
         "print(load_env_preset('highway').id)\n"
-        "print(load_agent_preset('vg').planner.method)\n"
+        "print(load_agent_preset('vg').settings.planning.method)\n"
         "print(esovg_drive.__file__)\n"
         "print(preset_dir('envs'))\n"
     )

@@ -227,11 +227,11 @@ class SimConfig:
 
     @property
     def method(self) -> str:
-        return self.agent.planner.method
+        return self.agent.settings.planning.method
 
     @property
     def rho_deg(self) -> float | None:
-        return self.agent.planner.rho_deg if self.method != "vg" else None
+        return self.agent.settings.planning.rho_deg if self.method != "vg" else None
 
     @property
     def pair_key(self) -> tuple[str, float]:
@@ -275,14 +275,19 @@ def configurations(settings: SimSettings) -> list[SimConfig]:
         is_density = k < n_density
         for h in settings.horizons_m:
             for label, base, changes in planners:
-                planner = replace(
-                    base.planner,
+                stages = base.settings
+                targets = replace(
+                    stages.targets,
                     horizon_m=float(h),
-                    min_horizon_m=min(base.planner.min_horizon_m, float(h)),
-                    **changes,
+                    min_horizon_m=min(stages.targets.min_horizon_m, float(h)),
                 )
+                planning = replace(stages.planning, **changes)
                 agent_name = f"{label}-h{_fmt_num(h)}"
-                agent = replace(base, name=agent_name, planner=planner)
+                agent = replace(
+                    base,
+                    name=agent_name,
+                    settings=replace(stages, targets=targets, planning=planning),
+                )
                 configs.append(
                     SimConfig(
                         name=f"{env_name}--{label}--h{_fmt_num(h)}",

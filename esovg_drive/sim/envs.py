@@ -30,22 +30,34 @@ the discrete-action lane-change term, which a continuous action does not have.
 
 Episode End
 -----------
-Terminated on a collision, or when the ego's footprint leaves the road surface (the lanes,
+Terminated on a collision, when the ego's footprint leaves the road surface (the lanes,
 with the inner corners of junctions flared) by more than ``offroad_tolerance_m`` (config),
-or for ``Merge`` past the merge zone (x > 370 m).
-Truncated after ``duration`` seconds (highway 40 s, merge 20 s, roundabout 11 s; config).
+or when the ego reaches its goal (:meth:`goal_reached`), which is a success
+(``info["success"]``, set on every step: the goal reached without a collision or leaving
+the road). The goals, by the ego's centre (config):
+
+* ``Highway``: 500 m along the road from where the ego starts (``goal_distance_m``; along
+  its start lane, i.e. the x axis of the straight highway);
+* ``Merge``: past the merge zone, 60 m along the road ``c -> d`` that follows it, i.e.
+  x > 370 m where highway-env's ``merge-v0`` ends (``goal_on_last_edge_m``);
+* ``Roundabout``: out of the roundabout by its exit, on the exit road ``nxs -> nxr`` past
+  the exit's S-bend, the last edge of ``route`` (``goal_on_last_edge_m = 0``).
+
+Truncated after ``duration`` seconds (highway 40 s, merge 20 s, roundabout 20 s; config).
+``other_vehicles = False`` (config) removes every other vehicle after reset: the ego alone.
 
 Version History
 ---------------
 v0: first version (highway-env 1.12). The ego's lane (``planning_scene().ego_lane``, and
 so ``targets`` and ``lane_path``) keeps to the route where a roundabout's exit leaves the
 ring (before, it took the ring straight on there, and the route was lost); the dynamics,
-observations and rewards are unchanged, so the id stays v0.
+observations and rewards are unchanged, so the id stays v0. Goals added: an episode also
+ends, as a success, at its goal (``merge-v0``'s x > 370 m end became the merge's goal), and
+the roundabout's ``duration`` is 20 s (highway-env's 11 s before).
 """
 
 from __future__ import annotations
 
-from dataclasses import dataclass
 from typing import Any
 
 import numpy as np
@@ -53,16 +65,16 @@ import shapely
 from highway_env.envs.highway_env import HighwayEnv
 from highway_env.envs.merge_env import MergeEnv
 from highway_env.envs.roundabout_env import RoundaboutEnv
-from highway_env.road.lane import StraightLane
-from highway_env.vehicle.controller import ControlledVehicle
 from shapely.geometry import MultiPolygon, Polygon
 
 from esovg_drive.cspace import Boxes
+from esovg_drive.driving.world import ControlLimits, PlanningScene
 from esovg_drive.sim.road import (
     LaneIndex,
     Target,
     drivable_area,
     junction_flares,
+    lane_branches,
     lane_centerline,
     route_lane_index,
     route_targets,
@@ -72,24 +84,13 @@ from esovg_drive.sim.road import (
 EXTRA_CONFIG = {
     "offroad_tolerance_m": 0.05,  # footprint may stick out of the road by this much
     "route": [],  # network nodes the ego follows (targets and lane keeping)
+    # The goal (at most one of the two; None: none): the ego's centre this far along the road
+    # from its start (m, along its start lane), or this far along the last edge of `route`
+    # (m, on one of that edge's lanes). Reaching it ends the episode as a success.
+    "goal_distance_m": None,
+    "goal_on_last_edge_m": None,
+    "other_vehicles": True,  # False: every other vehicle is removed after reset (ego alone)
 }
-
-
-@dataclass(frozen=True)
-class PlanningScene:
-    """What a planner needs at one step, in the world frame (m, rad, m/s).
-
-    ``others`` holds every other vehicle and static object (speed 0). ``drivable`` is the
-    whole road surface (not shrunk); ``ego_lane`` is the ego's lane index in the road
-    network along its route (:meth:`ego_lane_index`) and ``route`` the node list it follows.
-    """
-
-    ego: Boxes
-    others: Boxes
-    drivable: Polygon | MultiPolygon
-    ego_lane: LaneIndex
-    route: tuple[str, ...]
-    time_s: float
 
 
 class _ReplanningMixin:
@@ -121,6 +122,11 @@ class _ReplanningMixin:
     # -- the road, cached per episode ------------------------------------------------------
     def _reset(self) -> None:
         super()._reset()  # type: ignore[misc]
+        if not self.config["other_vehicles"]:
+            self.road.vehicles[:] = [self.vehicle]
+        self._check_goal_config()
+        lane = self.road.network.get_lane(self.vehicle.lane_index)
+        self._goal_start = (lane, float(lane.local_coordinates(self.vehicle.position)[0]))
         self._drivable = drivable_area(self.road.network)
         shapely.prepare(self._drivable)
         flares = junction_flares(self.road.network)
@@ -146,6 +152,43 @@ class _ReplanningMixin:
         tol = float(self.config["offroad_tolerance_m"])
         shrunk = footprint.buffer(-tol, join_style="mitre") if tol > 0 else footprint
         return not bool(self._road_surface.covers(shrunk))
+
+    # -- the goal ------------------------------------------------------------------------------
+    def _check_goal_config(self) -> None:
+        distance, along = self.config["goal_distance_m"], self.config["goal_on_last_edge_m"]
+        if distance is not None and along is not None:
+            raise ValueError("goal_distance_m, goal_on_last_edge_m: set at most one of the two")
+        route = list(self.config["route"])
+        if along is not None and (
+            len(route) < 2 or route[-1] not in self.road.network.graph.get(route[-2], {})
+        ):
+            raise ValueError(
+                f"goal_on_last_edge_m: the route must end on an edge of the road, got {route}"
+            )
+
+    def goal_reached(self) -> bool:
+        """Whether the ego's centre has reached the goal: ``goal_distance_m`` along the road
+        from its start, or ``goal_on_last_edge_m`` along the route's last edge (False when
+        neither is set).
+
+        Along a lane is its longitudinal coordinate (m; for a straight lane, the distance along
+        its direction, so the highway's x axis); on the last edge, the centre must lie within
+        one of its lanes' width.
+        """
+        position = np.asarray(self.vehicle.position, dtype=float)
+        distance = self.config["goal_distance_m"]
+        if distance is not None:
+            start_lane, start_s = self._goal_start
+            return bool(start_lane.local_coordinates(position)[0] - start_s >= float(distance))
+        along = self.config["goal_on_last_edge_m"]
+        if along is None:
+            return False
+        route = self.config["route"]
+        for lane in self.road.network.graph[route[-2]][route[-1]]:
+            s, lateral = lane.local_coordinates(position)
+            if s >= float(along) and abs(lateral) <= lane.width_at(s) / 2:
+                return True
+        return False
 
     # -- what a planner needs ----------------------------------------------------------------
     def _others(self) -> list[Any]:
@@ -184,48 +227,23 @@ class _ReplanningMixin:
             time_s=float(self.time),
         )
 
-    def forecast(self, indices: Any, times_s: Any) -> np.ndarray:
-        """``(M, T, 3)`` predicted ``x, y, heading`` of ``planning_scene().others[indices]``
-        at ``times_s`` from now (world frame, m, rad).
+    def lane_branches(
+        self, position: Any, heading_rad: float, distance_m: float
+    ) -> list[np.ndarray]:
+        """Every way along the road from the lane a pose is on (the map alone:
+        :func:`~esovg_drive.sim.road.lane_branches`), ``(K, 2)`` centre lines."""
+        return lane_branches(self.road.network, position, heading_rad, distance_m)
 
-        Vehicles that follow lanes (highway-env's ``ControlledVehicle``, IDM vehicles
-        included) keep their speed along their route (its ``predict_trajectory_constant_speed``,
-        which follows curved lanes); other vehicles keep their velocity; static objects stay
-        where they are.
-        """
-        others = self._others()
-        times = np.asarray(times_s, dtype=float)
-        out = np.zeros((len(indices), len(times), 3))
-        for row, k in enumerate(np.asarray(indices, dtype=int).tolist()):
-            o = others[k]
-            lane = getattr(o, "lane", None)
-            if isinstance(o, ControlledVehicle) and type(lane) is StraightLane and not o.route:
-                # What highway-env's prediction computes for a vehicle with no route (it
-                # follows its current lane, extended past its end), as one array operation.
-                s0 = lane.local_coordinates(o.position)[0]
-                arc = s0 + o.speed * times
-                out[row, :, :2] = lane.start + arc[:, None] * lane.direction
-                out[row, :, 2] = lane.heading
-            elif isinstance(o, ControlledVehicle) and lane is not None:
-                try:
-                    positions, headings = o.predict_trajectory_constant_speed(times)
-                except (IndexError, KeyError):
-                    # highway-env 1.12 can pick a lane id the next road lacks: follow the
-                    # current lane (its geometry continues past its end) instead.
-                    s0 = float(lane.local_coordinates(o.position)[0])
-                    arc = s0 + float(o.speed) * times
-                    positions = [lane.position(float(a), 0.0) for a in arc]
-                    headings = [lane.heading_at(float(a)) for a in arc]
-                out[row, :, :2] = np.asarray(positions, dtype=float)
-                out[row, :, 2] = np.asarray(headings, dtype=float)
-            else:
-                speed = float(getattr(o, "speed", 0.0))
-                direction = np.array([np.cos(o.heading), np.sin(o.heading)])
-                out[row, :, :2] = np.asarray(o.position, dtype=float) + np.outer(
-                    times * speed, direction
-                )
-                out[row, :, 2] = float(o.heading)
-        return out
+    def control_limits(self) -> ControlLimits:
+        """One simulation step and the continuous action's ranges (m/s^2, rad)."""
+        action_type = self.action_type  # type: ignore[attr-defined]
+        acc = tuple(getattr(action_type, "acceleration_range", (-5.0, 5.0)))
+        steer = tuple(getattr(action_type, "steering_range", (-np.pi / 4, np.pi / 4)))
+        return ControlLimits(
+            step_s=1.0 / float(self.config["simulation_frequency"]),
+            accel_range=(float(acc[0]), float(acc[1])),
+            steering_range=(float(steer[0]), float(steer[1])),
+        )
 
     def ego_lane_index(self) -> LaneIndex:
         """The ego's lane along its route (:func:`~esovg_drive.sim.road.route_lane_index`):
@@ -277,8 +295,12 @@ class _ReplanningMixin:
 
     # -- episode end and info ----------------------------------------------------------------
     def _is_terminated(self) -> bool:
-        return bool(super()._is_terminated()) or (  # type: ignore[misc]
-            bool(self.config["offroad_terminal"]) and self.ego_offroad()
+        # In place of the scenarios' own ends: highway-env's centre-on-a-lane test (implied by
+        # the footprint's) and merge-v0's fixed x > 370 m (now the merge's configured goal).
+        return (
+            bool(self.vehicle.crashed)
+            or (bool(self.config["offroad_terminal"]) and self.ego_offroad())
+            or self.goal_reached()
         )
 
     def _is_truncated(self) -> bool:
@@ -290,6 +312,9 @@ class _ReplanningMixin:
     def _info(self, obs: Any, action: Any = None) -> dict[str, Any]:
         info: dict[str, Any] = super()._info(obs, action)  # type: ignore[misc]
         info["offroad"] = self.ego_offroad()
+        info["success"] = (
+            self.goal_reached() and not bool(self.vehicle.crashed) and not info["offroad"]
+        )
         return info
 
     def _rewards(self, action: Any) -> dict[str, float]:
@@ -303,7 +328,7 @@ class EsovgHighwayEnv(_ReplanningMixin, HighwayEnv):
     @classmethod
     def default_config(cls) -> dict[str, Any]:
         config = super().default_config()
-        config.update({"vehicles_count": 50, "duration": 40})
+        config.update({"vehicles_count": 50, "duration": 40, "goal_distance_m": 500.0})
         return config
 
 
@@ -313,7 +338,8 @@ class EsovgMergeEnv(_ReplanningMixin, MergeEnv):
     @classmethod
     def default_config(cls) -> dict[str, Any]:
         config = super().default_config()
-        config.update({"duration": 20, "route": ["a", "b", "c", "d"]})
+        # the goal: 60 m along c -> d, at x = 370 m (where highway-env's merge-v0 ends)
+        config.update({"duration": 20, "route": ["a", "b", "c", "d"], "goal_on_last_edge_m": 60.0})
         return config
 
 
@@ -324,6 +350,10 @@ class EsovgRoundaboutEnv(_ReplanningMixin, RoundaboutEnv):
     def default_config(cls) -> dict[str, Any]:
         config = super().default_config()
         config.update(
-            {"duration": 11, "route": ["ser", "ses", "se", "ex", "ee", "nx", "nxs", "nxr"]}
+            {
+                "duration": 20,  # s: reaching the exit in traffic takes 12-16 s, alone 11.8 s
+                "route": ["ser", "ses", "se", "ex", "ee", "nx", "nxs", "nxr"],
+                "goal_on_last_edge_m": 0.0,  # the start of the exit road, past its S-bend
+            }
         )
         return config

@@ -8,16 +8,14 @@ from __future__ import annotations
 
 import itertools
 from collections.abc import Sequence
-from dataclasses import dataclass
 from typing import Any
 
 import numpy as np
 import shapely
 from shapely.geometry import MultiPolygon, Polygon
 
+from esovg_drive.driving.world import LaneIndex, Target
 from esovg_drive.geometry import FloatArray
-
-LaneIndex = tuple[str, str, int]
 
 #: A lane of the route holds the ego from this far before its start (m): a roundabout's
 #: exit begins a few metres off the ring (see :func:`route_lane_index`).
@@ -124,19 +122,6 @@ def junction_flares(
                 )
                 flares.append(shapely.MultiPoint(np.vstack(ends)).convex_hull)
     return [f for f in flares if isinstance(f, Polygon)]
-
-
-@dataclass(frozen=True)
-class Target:
-    """A candidate target point Tp: a lane's centre a distance ahead along the route."""
-
-    point: FloatArray
-    """``(2,)`` world position, m."""
-    lane_index: LaneIndex
-    lane_offset: int
-    """Lanes to the left (negative) or right (positive) of the ego's lane index."""
-    distance_m: float
-    """Distance along the route (on the ego's lane) from the ego's projection, m."""
 
 
 def route_lane_index(
@@ -287,3 +272,56 @@ def lane_centerline(
             break
         index, lane, s = nxt, network.get_lane(nxt), 0.0
     return np.asarray(points, dtype=float)
+
+
+def _centre_points(lane: Any, s_from: float, s_to: float, step_m: float) -> list[FloatArray]:
+    """Points of a lane's centre line from ``s_from`` to ``s_to`` (m along it): a straight
+    lane's two ends, a curved one's every ``step_m``."""
+    from highway_env.road.lane import StraightLane
+
+    if type(lane) is StraightLane:
+        s = [s_from, s_to]
+    else:
+        s = [*np.arange(s_from, s_to, step_m).tolist(), s_to]
+    return [np.asarray(lane.position(float(x), 0.0), dtype=float) for x in s]
+
+
+def lane_branches(
+    network: Any,
+    position: FloatArray,
+    heading: float,
+    distance_m: float,
+    step_m: float = 5.0,
+    max_branches: int = 8,
+) -> list[FloatArray]:
+    """Every way along the road network from the lane a pose is on, ``distance_m`` long.
+
+    The lane is the network's nearest in position and heading; the pose must lie within a
+    lane width of its centre line (from ``LANE_ENTRY_M`` before its start to its end),
+    otherwise no lane holds it and the list is empty. Each branch starts abreast of
+    ``position`` and follows one successor road at every fork (keeping the lane id where
+    the road has it, its last lane otherwise), up to ``max_branches`` branches; a branch
+    that reaches a dead end stops there.
+    """
+    point = np.asarray(position, dtype=float)
+    index = network.get_closest_lane_index(point, heading)
+    lane = network.get_lane(index)
+    s0, r = (float(c) for c in lane.local_coordinates(point))
+    if not (-LANE_ENTRY_M <= s0 <= lane.length and abs(r) <= lane.width_at(max(s0, 0.0))):
+        return []
+    out: list[FloatArray] = []
+    stack = [(index, max(s0, 0.0), float(distance_m), [])]
+    while stack and len(out) < max_branches:
+        (_from, _to, _id), s, left, points = stack.pop()
+        lane = network.get_lane((_from, _to, _id))
+        end = min(float(lane.length), s + left)
+        points = points + _centre_points(lane, s, end, step_m)
+        left -= end - s
+        successors = network.graph.get(_to, {})
+        if left <= 0 or not successors:
+            out.append(np.asarray(points, dtype=float))
+            continue
+        for nxt in sorted(successors, reverse=True):
+            lanes = successors[nxt]
+            stack.append(((_to, nxt, min(_id, len(lanes) - 1)), 0.0, left, points))
+    return out

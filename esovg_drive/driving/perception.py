@@ -1,0 +1,103 @@
+"""Perception: the vehicles within reach of a plan and the part of the road to plan in.
+
+World frame, m, rad. The road is the drivable surface shrunk by half the ego's width plus a
+margin, so that the ego's centre may go anywhere in it; it is cut to a square window around
+the ego that snaps to a grid, so that one clipped region serves many steps.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+import shapely
+from shapely.geometry import MultiPolygon, Polygon, box
+
+from esovg_drive.cspace import Boxes
+from esovg_drive.driving.settings import PerceptionSettings
+from esovg_drive.driving.world import PlanningScene
+from esovg_drive.geometry import FloatArray, IntArray
+
+Region = Polygon | MultiPolygon
+
+
+@dataclass(frozen=True)
+class Percept:
+    """The scene as the planner uses it."""
+
+    ego: Boxes
+    """The ego (one box)."""
+    nearby: Boxes
+    """Other vehicles and objects within ``reach_m`` of the ego."""
+    nearby_index: IntArray
+    """Their rows in the scene's ``others``."""
+    turn_rad: FloatArray
+    """Their heading differences from the ego's, in [0, pi]."""
+    region: Region | None
+    """Where the ego's centre may go: the shrunk road in the window; ``None`` if empty."""
+    reach_m: float
+
+    @property
+    def centre(self) -> FloatArray:
+        return self.ego.center[0]
+
+
+def heading_difference(headings: FloatArray, heading_rad: float) -> FloatArray:
+    """``|headings - heading|`` wrapped into ``[0, pi]``, rad."""
+    return np.abs((headings - heading_rad + np.pi) % (2 * np.pi) - np.pi)
+
+
+class RoadWindow:
+    """The shrunk road around the ego, cached per road surface and per window cell."""
+
+    def __init__(self, settings: PerceptionSettings) -> None:
+        self.settings = settings
+        self._key: tuple[int, float] | None = None
+        self._shrunk: Region | None = None
+        self._cells: dict[tuple[int, int], Region | None] = {}
+
+    def region(
+        self, drivable: Region, half_width_m: float, centre: FloatArray, reach_m: float
+    ) -> Region | None:
+        """The road shrunk by ``half_width_m`` within a window reaching at least
+        ``reach_m`` from ``centre`` in every direction (prepared for fast queries)."""
+        key = (id(drivable), half_width_m)
+        if self._key != key:
+            self._shrunk = drivable.buffer(-half_width_m, join_style="mitre")
+            self._key = key
+            self._cells = {}
+        step = self.settings.region_cell_m
+        cell = (int(centre[0] // step), int(centre[1] // step))
+        if cell not in self._cells:
+            lo = np.array(cell, dtype=float) * step - reach_m
+            hi = lo + step + 2 * reach_m
+            region = self._shrunk.intersection(box(lo[0], lo[1], hi[0], hi[1]))  # type: ignore[union-attr]
+            if region.is_empty or region.geom_type not in ("Polygon", "MultiPolygon"):
+                region = None
+            else:
+                shapely.prepare(region)
+            if len(self._cells) > 64:
+                self._cells.clear()
+            self._cells[cell] = region
+        return self._cells[cell]
+
+
+def perceive(
+    scene: PlanningScene, settings: PerceptionSettings, horizon_m: float, window: RoadWindow
+) -> Percept:
+    """The vehicles within the target horizon plus ``window_margin_m`` of the ego, and the
+    road to plan in (see :class:`RoadWindow`)."""
+    ego = scene.ego
+    centre = ego.center[0]
+    reach = horizon_m + settings.window_margin_m
+    index = np.flatnonzero(np.hypot(*(scene.others.center - centre).T) <= reach)
+    nearby = scene.others.subset(index)
+    half_width = 0.5 * float(ego.width[0]) + settings.road_margin_m
+    return Percept(
+        ego=ego,
+        nearby=nearby,
+        nearby_index=index,
+        turn_rad=heading_difference(nearby.heading, float(ego.heading[0])),
+        region=window.region(scene.drivable, half_width, centre, reach),
+        reach_m=reach,
+    )

@@ -1,0 +1,129 @@
+"""Prediction: where the other vehicles will be, from what sensors and the map give.
+
+Two forecasts, world frame (m, rad, s):
+
+- *Swept footprints* for planning: each vehicle's C-space polygon swept along its velocity
+  relative to the ego over ``sweep_horizon_s`` (:func:`footprints`).
+- *Lane forecasts* for yielding: a vehicle keeps its speed along the lane it is on and,
+  where the lane forks (a roundabout's exits, a merge), along every branch it could take
+  (:func:`along_lanes`). Only pose, speed and the road map are used: no vehicle's route.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+
+import numpy as np
+from shapely.geometry import Polygon
+
+from esovg_drive.convex import HalfPlanes, contains
+from esovg_drive.cspace import Boxes, cspace_obstacles, polygons_from_vertices
+from esovg_drive.driving.perception import Percept
+from esovg_drive.driving.settings import PerceptionSettings, PredictionSettings
+from esovg_drive.driving.world import World
+from esovg_drive.geometry import FloatArray, IntArray
+
+
+@dataclass(frozen=True)
+class Obstacles:
+    """The C-space obstacles of the nearby vehicles, row for row."""
+
+    polygons: list[Polygon]
+    """What the plan avoids: swept footprints, or the present ones (see :func:`footprints`)."""
+    planes: HalfPlanes
+    """The same polygons as half-planes."""
+    present: HalfPlanes
+    """Present footprints (what the leader search meets)."""
+
+    def without(self, keep: np.ndarray) -> Obstacles:
+        """Only the rows where ``keep`` is true."""
+        polygons = [p for p, k in zip(self.polygons, keep.tolist(), strict=True) if k]
+        return Obstacles(polygons, self.planes.subset(keep), self.present.subset(keep))
+
+
+def footprints(
+    percept: Percept, perception: PerceptionSettings, prediction: PredictionSettings
+) -> Obstacles:
+    """Swept C-space obstacles, except where sweeping misleads: a swept polygon that covers
+    the ego's centre, and a vehicle crossing the ego's way (heading more than
+    ``unswept_angle_deg`` off), keep their present polygon (the yield forecasts those
+    along their lanes; a straight sweep across a curve would wall off the road)."""
+    nearby, ego = percept.nearby, percept.ego
+    horizon = prediction.sweep_horizon_s
+    obstacles = cspace_obstacles(
+        nearby, ego, perception.safety_margin_m, horizon, perception.footprint
+    )
+    now = obstacles.present
+    check = perception.footprint != "aligned"  # closed-form aligned rings are simple
+    if len(nearby) == 0 or horizon <= 0:
+        return Obstacles(polygons_from_vertices(obstacles.present_rings, check), now, now)
+    planes = obstacles.swept
+    crossing = percept.turn_rad > math.radians(prediction.unswept_angle_deg)
+    covers = np.flatnonzero(contains(planes, percept.centre)[:, 0] | crossing)
+    polygons = polygons_from_vertices(obstacles.swept_rings, check)
+    if len(covers):
+        back = polygons_from_vertices(obstacles.present_rings[covers], check)
+        for k, polygon in zip(covers.tolist(), back, strict=True):
+            polygons[k] = polygon
+        # The present half-planes, padded with constraints every point meets.
+        extra = planes.offset.shape[1] - now.offset.shape[1]
+        normal, offset = planes.normal.copy(), planes.offset.copy()
+        normal[covers] = np.pad(now.normal[covers], ((0, 0), (0, extra), (0, 0)))
+        offset[covers] = np.pad(now.offset[covers], ((0, 0), (0, extra)), constant_values=1)
+        planes = HalfPlanes(normal, offset)
+    return Obstacles(polygons, planes, now)
+
+
+def forecast_times(settings: PredictionSettings) -> FloatArray:
+    """The forecast instants: ``lane_steps`` evenly spaced up to ``lane_horizon_s``."""
+    return np.arange(1, settings.lane_steps + 1) * (settings.lane_horizon_s / settings.lane_steps)
+
+
+def along_polyline(polyline: FloatArray, arc_m: FloatArray) -> FloatArray:
+    """``(T, 3)`` poses ``x, y, heading`` at distances ``arc_m`` along ``polyline``; past
+    its end the last segment goes straight on. A polyline of one point stays there."""
+    segment = polyline[1:] - polyline[:-1]
+    length = np.hypot(segment[:, 0], segment[:, 1])
+    keep = length > 0
+    out = np.empty((len(arc_m), 3))
+    if not keep.any():
+        out[:, :2] = polyline[0]
+        out[:, 2] = 0.0
+        return out
+    start, segment, length = polyline[:-1][keep], segment[keep], length[keep]
+    cumulative = np.concatenate([[0.0], np.cumsum(length)])
+    k = np.clip(np.searchsorted(cumulative, arc_m, side="right") - 1, 0, len(length) - 1)
+    along = (arc_m - cumulative[k]) / length[k]
+    out[:, :2] = start[k] + along[:, None] * segment[k]
+    out[:, 2] = np.arctan2(segment[k, 1], segment[k, 0])
+    return out
+
+
+def along_lanes(world: World, boxes: Boxes, times_s: FloatArray) -> tuple[FloatArray, IntArray]:
+    """Lane forecasts of ``boxes`` at ``times_s``: ``(R, T, 3)`` poses, one row per branch,
+    and the box each row belongs to. A box on no lane (or standing) keeps its velocity
+    (one row)."""
+    rows: list[FloatArray] = []
+    owner: list[int] = []
+    for k in range(len(boxes)):
+        speed = max(float(boxes.speed[k]), 0.0)
+        arc = speed * times_s
+        branches = (
+            world.lane_branches(boxes.center[k], float(boxes.heading[k]), float(arc[-1]) + 1.0)
+            if speed > 0
+            else []
+        )
+        for branch in branches:
+            rows.append(along_polyline(branch, arc))
+            owner.append(k)
+        if not branches:
+            direction = np.array([math.cos(boxes.heading[k]), math.sin(boxes.heading[k])])
+            pose = np.empty((len(times_s), 3))
+            pose[:, :2] = boxes.center[k] + arc[:, None] * direction
+            pose[:, 2] = float(boxes.heading[k])
+            rows.append(pose)
+            owner.append(k)
+    if not rows:
+        return np.zeros((0, len(times_s), 3)), np.zeros(0, np.intp)
+    return np.stack(rows), np.asarray(owner, dtype=np.intp)

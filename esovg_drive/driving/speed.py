@@ -1,0 +1,196 @@
+"""Speed: IDM on the nearer of what the path meets, held to what the curves ahead allow.
+
+What the path meets is the *leader* (the first present obstacle on the path, extended along
+its last segment) or the first point where the ego would meet traffic to *yield* to (crossing
+its way, or beside it in another lane, both forecast along their lanes). World frame, m,
+m/s, m/s^2.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+
+import numpy as np
+
+from esovg_drive.control import SpeedParams, curve_speed_limit, idm_acceleration
+from esovg_drive.convex import HalfPlanes, contains, first_contact
+from esovg_drive.cspace import Boxes, boxes_overlap
+from esovg_drive.driving.perception import Percept
+from esovg_drive.driving.prediction import along_lanes, forecast_times
+from esovg_drive.driving.settings import PredictionSettings, SpeedSettings
+from esovg_drive.driving.world import World
+from esovg_drive.geometry import FloatArray
+
+
+@dataclass(frozen=True)
+class Blocking:
+    """What the ego slows for: the gap to it along the path (m) and the closing speed (m/s);
+    ``inf`` and 0 when nothing is in the way."""
+
+    gap_m: float = math.inf
+    closing_mps: float = 0.0
+
+
+def idm_params(settings: SpeedSettings, target_speed_mps: float | None = None) -> SpeedParams:
+    return SpeedParams(
+        target_speed_mps=settings.target_speed_mps
+        if target_speed_mps is None
+        else target_speed_mps,
+        max_accel_mps2=settings.max_accel_mps2,
+        comfortable_decel_mps2=settings.comfortable_decel_mps2,
+        max_decel_mps2=settings.max_decel_mps2,
+        time_headway_s=settings.time_headway_s,
+        min_gap_m=settings.min_gap_m,
+    )
+
+
+def proper_segments(path: FloatArray) -> tuple[FloatArray, FloatArray, FloatArray]:
+    """``path`` without its zero-length segments: its vertices, segment vectors, lengths."""
+    segment = path[1:] - path[:-1]
+    length = np.hypot(segment[:, 0], segment[:, 1])
+    keep = length > 0
+    if keep.all():
+        return path, segment, length
+    return np.concatenate([path[:1], path[1:][keep]]), segment[keep], length[keep]
+
+
+def leader(
+    path: FloatArray, present: HalfPlanes, nearby: Boxes, speed_mps: float, extend_m: float
+) -> Blocking:
+    """The first present obstacle that ``path`` (extended ``extend_m`` along its last
+    segment) meets: an obstacle's edge is where the ego's centre would touch the other
+    vehicle, so the distance along the path to it is the bumper-to-bumper gap. It closes at
+    the ego's speed less the other's along the path where it is met (on a curve a car
+    ahead heads along the path there, not along the ego)."""
+    if len(path) < 2 or len(present) == 0:
+        return Blocking()
+    direction = path[-1] - path[-2]
+    norm = float(np.hypot(*direction))
+    if norm > 0:
+        path = np.concatenate([path, path[-1:] + direction / norm * extend_m])
+    along = first_contact(present, path)
+    along[contains(present, path[0])[:, 0]] = math.inf  # alongside, not ahead on the path
+    k = int(np.argmin(along))  # the first met (the first obstacle on ties)
+    gap = float(along[k])
+    if not math.isfinite(gap):
+        return Blocking()
+    _, segment, length = proper_segments(path)
+    if len(length) == 0:
+        return Blocking(gap, speed_mps)
+    j = min(int(np.searchsorted(np.cumsum(length), gap)), len(segment) - 1)
+    tangent = math.atan2(float(segment[j, 1]), float(segment[j, 0]))
+    closing = speed_mps - float(nearby.speed[k]) * math.cos(float(nearby.heading[k]) - tangent)
+    return Blocking(gap, closing)
+
+
+def _to_yield_to(percept: Percept, settings: SpeedSettings) -> tuple[np.ndarray, np.ndarray]:
+    """Indices (into ``nearby``) of the moving vehicles that cross the ego's way or drive
+    beside it in another lane, and which of those are beside."""
+    nearby, ego = percept.nearby, percept.ego
+    moving = nearby.speed > settings.moving_speed_mps
+    crosses = (percept.turn_rad > math.radians(settings.crossing_angle_deg)) & moving
+    heading = float(ego.heading[0])
+    offset = nearby.center - ego.center[0]
+    c, s = math.cos(heading), math.sin(heading)
+    ahead = offset[:, 0] * c + offset[:, 1] * s
+    side = np.abs(offset[:, 1] * c - offset[:, 0] * s)
+    beside = (
+        ~crosses & moving & (side >= settings.beside_min_offset_m)
+        & (ahead >= -settings.beside_behind_m) & (ahead <= settings.beside_ahead_m)
+    )  # fmt: skip
+    chosen = np.flatnonzero(crosses | beside)
+    return chosen, beside[chosen]
+
+
+def _ego_along(path: FloatArray, arc_m: FloatArray) -> tuple[FloatArray, FloatArray] | None:
+    """The ego's centres and headings at distances ``arc_m`` along ``path`` (past its end
+    straight on); ``None`` for a path without length."""
+    points, segment, length = proper_segments(path)
+    if len(length) == 0:
+        return None
+    cumulative = np.concatenate([[0.0], np.cumsum(length)])
+    k = np.clip(np.searchsorted(cumulative, arc_m, side="right") - 1, 0, len(length) - 1)
+    along = (arc_m - cumulative[k]) / length[k]
+    return points[k] + along[:, None] * segment[k], np.arctan2(segment[k, 1], segment[k, 0])
+
+
+def yield_point(
+    world: World,
+    percept: Percept,
+    path: FloatArray,
+    margin_m: float,
+    settings: SpeedSettings,
+    prediction: PredictionSettings,
+) -> Blocking:
+    """The first point of ``path`` where the ego would overlap traffic to yield to (see
+    :func:`_to_yield_to`), as a standing obstacle. The ego goes along the path at its speed,
+    but at least ``yield_min_speed_mps``; the others along every branch of their lanes
+    (:func:`~esovg_drive.driving.prediction.along_lanes`); both boxes grow by ``margin_m``.
+    A crossing conflict the ego can no longer stop before (at its hardest braking) is
+    passed rather than yielded to; a vehicle beside is always yielded to, since braking
+    lets it by."""
+    speed = float(percept.ego.speed[0])
+    chosen, beside = _to_yield_to(percept, settings)
+    if len(chosen) == 0 or len(path) < 2:
+        return Blocking()
+    times = forecast_times(prediction)
+    arc = max(speed, settings.yield_min_speed_mps) * times
+    ego_pose = _ego_along(path, arc)
+    if ego_pose is None:
+        return Blocking()
+    poses, owner = along_lanes(world, percept.nearby.subset(chosen), times)
+    ego, nearby = percept.ego, percept.nearby
+    ego_size = np.array([float(ego.length[0]) + margin_m, float(ego.width[0]) + margin_m])
+    other_size = np.stack([nearby.length[chosen] + margin_m, nearby.width[chosen] + margin_m], -1)
+    overlap = boxes_overlap(
+        ego_pose[0][None], ego_pose[1][None], ego_size,
+        poses[..., :2], poses[..., 2], other_size[owner][:, None, :],
+    )  # fmt: skip
+    if not overlap.any():
+        return Blocking()
+    stopping = max(speed, 0.0) ** 2 / (2.0 * settings.max_decel_mps2)
+    gap = math.inf
+    for is_beside in (False, True):
+        rows = overlap[beside[owner] == is_beside]
+        hit = np.flatnonzero(rows.any(axis=0)) if len(rows) else rows
+        if len(hit) == 0:
+            continue
+        first = int(hit[0])
+        here = float(arc[first - 1]) if first > 0 else 0.0  # the last sample still clear
+        if not is_beside and speed > settings.moving_speed_mps and here < stopping:
+            continue  # too late to stop before it: go on
+        gap = min(gap, here)
+    return Blocking() if math.isinf(gap) else Blocking(gap, max(speed, 0.0))
+
+
+def desired_speed(
+    world: World, speed_mps: float, path: FloatArray | None, settings: SpeedSettings
+) -> float:
+    """The desired speed held to the curves ahead: the lane's (within the braking distance
+    at the comfortable deceleration plus ``curve_preview_m``) and the path's, whose
+    corners (the circle through each vertex and its neighbours) are where it bends more
+    than the lane, as leaving a roundabout."""
+    decel = settings.comfortable_decel_mps2
+    a_lat = settings.max_lateral_accel_mps2
+    reach = max(speed_mps, 0.0) ** 2 / (2.0 * decel) + settings.curve_preview_m
+    limit = curve_speed_limit(world.lane_path(reach), a_lat, decel)
+    if path is not None and len(path) >= 3:
+        limit = min(limit, curve_speed_limit(proper_segments(path)[0], a_lat, decel))
+    if limit >= settings.target_speed_mps:
+        return settings.target_speed_mps
+    return max(limit, settings.min_curve_speed_mps)
+
+
+def acceleration(
+    speed_mps: float, blocking: Blocking, desired_mps: float, settings: SpeedSettings, found: bool
+) -> float:
+    """IDM towards ``desired_mps`` behind ``blocking``; with no path (``found`` false) at
+    least ``no_path_decel_mps2`` of braking, harder where IDM needs it."""
+    params = idm_params(settings, desired_mps)
+    accel = idm_acceleration(speed_mps, blocking.gap_m, blocking.closing_mps, params)
+    return accel if found else min(accel, -settings.no_path_decel_mps2)
+
+
+def nearer(a: Blocking, b: Blocking) -> Blocking:
+    return b if b.gap_m < a.gap_m else a

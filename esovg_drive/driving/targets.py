@@ -1,0 +1,122 @@
+"""Targets: where each plan goes, the centre of a route lane ahead, and what reaching it costs.
+
+The candidates are the ego's lane and the lanes to either side, ``horizon_m`` ahead along
+the route. Each target is pulled back to ``clearance_m`` short of the first obstacle on its
+lane's centre line, so that a target never lies beyond a vehicle in its lane. The cost of a
+path to a target is its length, plus ``lane_change_cost_m`` per lane changed, plus twice the
+distance the target falls short of ``horizon_m`` (the way still to go, and back).
+"""
+
+from __future__ import annotations
+
+import math
+from collections.abc import Iterator
+from dataclasses import dataclass
+
+import numpy as np
+import shapely
+
+from esovg_drive.convex import HalfPlanes, contains, first_contact, point_along, polyline_length
+from esovg_drive.driving.perception import Region
+from esovg_drive.driving.settings import TargetSettings
+from esovg_drive.driving.world import Target, World
+from esovg_drive.geometry import FloatArray
+
+#: Candidate lanes, in the order they are planned: the ego's, left, right.
+LANE_OFFSETS = (0, -1, 1)
+
+
+@dataclass(frozen=True)
+class Candidate:
+    """A lane to plan to: its target ``horizon_m`` ahead and its centre line from abreast
+    of the ego to there (``None`` where the lane does not exist abreast of the ego)."""
+
+    far: Target
+    ahead: FloatArray | None
+
+    @property
+    def lane_offset(self) -> int:
+        return self.far.lane_offset
+
+    def reach_bound(self, start: FloatArray) -> float:
+        """A lower bound of the length of any path from ``start`` to this lane's target,
+        wherever it is pulled back to: it lies on ``ahead`` at the free distance ``f``, so
+        ``|p - start| >= |far - start| - |far - ahead[-1]| - (h - f)``, and the shortfall
+        charge ``2 (h - f)`` of :func:`cost` more than makes up for the last term."""
+        reach = float(np.hypot(*(self.far.point - start)))
+        if self.ahead is not None:
+            reach -= float(np.hypot(*(self.far.point - self.ahead[-1])))
+        return reach
+
+
+def candidates(world: World, start: FloatArray, settings: TargetSettings) -> Iterator[Candidate]:
+    """The candidate lanes, the ego's first; the side lanes' centre lines are looked up
+    only when asked for (most steps end with the ego's lane)."""
+    h = settings.horizon_m
+    far = {t.lane_offset: t for t in world.targets(h, LANE_OFFSETS)}
+    near: dict[int, Target] | None = None  # the lanes' points abreast of the ego
+    for k in sorted(far, key=lambda k: (abs(k), k)):
+        ahead = None
+        if k == 0:
+            ahead = np.vstack([start, world.lane_path(h)[1:]])  # the ego's lane starts at it
+        else:
+            if near is None:
+                near = {t.lane_offset: t for t in world.targets(0.0, LANE_OFFSETS)}
+            if k in near:
+                ahead = world.lane_path(h, near[k].lane_index, near[k].point)
+        yield Candidate(far[k], ahead)
+
+
+def cost(length_m: float, target: Target, settings: TargetSettings) -> float:
+    """The cost of a path of ``length_m`` to ``target`` (see the module docstring)."""
+    shortfall = max(0.0, settings.horizon_m - float(target.distance_m))
+    return length_m + settings.lane_change_cost_m * abs(target.lane_offset) + 2 * shortfall
+
+
+def pull_back(
+    world: World,
+    candidate: Candidate,
+    planes: HalfPlanes,
+    present: HalfPlanes,
+    region: Region | None,
+    settings: TargetSettings,
+) -> Target | None:
+    """The target in a candidate lane, or ``None`` when the lane is no candidate.
+
+    A lane whose free stretch is shorter than ``min_horizon_m`` is none, nor is a target off
+    the region or inside an obstacle. In the ego's own lane a vehicle that is on the lane
+    now (its ``present`` polygon meets it too) is a leader to follow however close
+    (``min_free_m``); one that only comes into the lane (entering a roundabout, merging)
+    still needs ``min_horizon_m``, so that the ego brakes for it in time.
+    """
+    far, ahead = candidate.far, candidate.ahead
+    target = far
+    if ahead is not None and len(planes):
+        contact = first_contact(planes, ahead)
+        j = int(np.argmin(contact))
+        first = float(contact[j])
+        if first < math.inf:
+            free = first - settings.clearance_m
+            least = settings.min_horizon_m
+            if (
+                far.lane_offset == 0
+                and first_contact(present.subset(np.array([j])), ahead)[0] < math.inf
+            ):
+                least = settings.min_free_m  # a leader: the speed stage keeps the gap
+            if free < least:
+                return None
+            if free < polyline_length(ahead):
+                # The point of the centre line itself (distances along the route and along
+                # the sampled line differ on curves and across lane joins).
+                pulled = world.targets(free, (far.lane_offset,))
+                if not pulled:
+                    return None
+                target = Target(
+                    point_along(ahead, free), pulled[0].lane_index, far.lane_offset, free
+                )
+    x, y = float(target.point[0]), float(target.point[1])
+    if region is not None and not shapely.intersects_xy(region, x, y):
+        return None
+    if len(planes) and contains(planes, target.point).any():
+        return None
+    return target
