@@ -21,7 +21,7 @@ from esovg_drive.driving.planning import PlanChoice, Start, choose_path, start_p
 from esovg_drive.driving.prediction import Obstacles, footprints
 from esovg_drive.driving.settings import AgentSettings
 from esovg_drive.driving.speed import acceleration, desired_speed, leader, nearer, yield_point
-from esovg_drive.driving.tracking import pursuit_params, steer
+from esovg_drive.driving.tracking import hold_lateral, pursuit_params, steer
 from esovg_drive.driving.world import ControlLimits, World
 from esovg_drive.geometry import FloatArray
 
@@ -115,7 +115,7 @@ class PlanningAgent:
         choice = choose_path(world, start, percept.region, s.targets, s.planning)
         t2 = time.perf_counter()
         limits = world.control_limits()
-        path, command, accel = self._control(world, percept, obstacles, start, choice)
+        path, command, accel = self._control(world, percept, obstacles, start, choice, limits)
         accel = no_reverse(accel, float(percept.ego.speed[0]), limits.step_s)
         action = action_of(accel, command.steering_rad, limits)
         t3 = time.perf_counter()
@@ -129,16 +129,18 @@ class PlanningAgent:
         obstacles: Obstacles,
         start: Start,
         choice: PlanChoice,
+        limits: ControlLimits,
     ) -> tuple[FloatArray, SteeringCommand, float]:
         """Tracking and speed on the chosen path; with none, keep the lane and brake. The
-        leader is looked for among all ``obstacles``, those dropped at the start too."""
+        leader is looked for among all ``obstacles``, those dropped at the start too. The
+        steering is held to the lateral limit at the fastest speed the step can reach."""
         s = self.settings
         centre, ego = percept.centre, percept.ego
         speed, heading = float(ego.speed[0]), float(ego.heading[0])
         margin = 2.0 * s.perception.safety_margin_m
         if choice.best is not None:
             path = np.asarray(choice.best.path)
-            if start.point is not centre:  # first back into the region, or out of obstacles
+            if not np.array_equal(start.point, centre):  # back into the region, out of obstacles
                 path = np.vstack([centre, path])
             command = steer(
                 centre, heading, speed, path, start.obstacles.planes, percept.region, s.tracking
@@ -149,6 +151,11 @@ class PlanningAgent:
             command = pure_pursuit(centre, heading, speed, path, pursuit_params(s.tracking))
             path = np.vstack([centre, path[1:]])
             desired = desired_speed(world, speed, None, s.speed)
+        fastest = max(speed, 0.0) + s.speed.max_accel_mps2 * limits.step_s
+        command, curve_mps = hold_lateral(
+            command, fastest, s.speed.max_lateral_accel_mps2, s.tracking.wheelbase_m
+        )
+        desired = min(desired, max(curve_mps, s.speed.min_curve_speed_mps))
         extend = s.perception.window_margin_m
         blocking = nearer(
             leader(path, obstacles.present, percept.nearby, speed, extend),

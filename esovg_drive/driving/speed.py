@@ -63,12 +63,10 @@ def leader(
     vehicle, so the distance along the path to it is the bumper-to-bumper gap. It closes at
     the ego's speed less the other's along the path where it is met (on a curve a car
     ahead heads along the path there, not along the ego)."""
-    if len(path) < 2 or len(present) == 0:
+    path, segment, length = proper_segments(path)
+    if len(present) == 0 or len(length) == 0:
         return Blocking()
-    direction = path[-1] - path[-2]
-    norm = float(np.hypot(*direction))
-    if norm > 0:
-        path = np.concatenate([path, path[-1:] + direction / norm * extend_m])
+    path = np.concatenate([path, path[-1:] + segment[-1] / length[-1] * extend_m])
     along = first_contact(present, path)
     along[contains(present, path[0])[:, 0]] = math.inf  # alongside, not ahead on the path
     k = int(np.argmin(along))  # the first met (the first obstacle on ties)
@@ -76,8 +74,6 @@ def leader(
     if not math.isfinite(gap):
         return Blocking()
     _, segment, length = proper_segments(path)
-    if len(length) == 0:
-        return Blocking(gap, speed_mps)
     j = min(int(np.searchsorted(np.cumsum(length), gap)), len(segment) - 1)
     tangent = math.atan2(float(segment[j, 1]), float(segment[j, 0]))
     closing = speed_mps - float(nearby.speed[k]) * math.cos(float(nearby.heading[k]) - tangent)

@@ -4,6 +4,7 @@ obstacle. World frame, m, rad."""
 from __future__ import annotations
 
 import dataclasses
+import math
 
 import numpy as np
 import shapely
@@ -64,3 +65,28 @@ def steer(
     rear = centre - 0.5 * params.wheelbase_m * np.array([np.cos(heading_rad), np.sin(heading_rad)])
     reach = max(float(np.hypot(*(path[k] - rear))), 1.0)
     return pure_pursuit(centre, heading_rad, speed_mps, path[k - 1 :], _fixed(params, reach))
+
+
+def yaw_rate(speed_mps: float, steering_rad: float, wheelbase_m: float) -> float:
+    """Yaw rate (rad/s) of highway-env's kinematic bicycle, referenced to the box centre:
+    ``v sin(beta) / (L / 2)`` with slip angle ``beta = atan(tan(delta) / 2)``."""
+    beta = math.atan(0.5 * math.tan(steering_rad))
+    return speed_mps * math.sin(beta) / (0.5 * wheelbase_m)
+
+
+def hold_lateral(
+    command: SteeringCommand, speed_mps: float, max_lateral_mps2: float, wheelbase_m: float
+) -> tuple[SteeringCommand, float]:
+    """The command with its steering held so that speed times yaw rate (the lateral
+    acceleration as measured) stays within ``max_lateral_mps2`` at ``speed_mps``, and the
+    speed (m/s) at which the command as asked would meet the limit (``inf`` when it does
+    already): the speed stage slows down to it, so the hold lasts a few steps at most."""
+    delta = command.steering_rad
+    lateral = abs(speed_mps * yaw_rate(speed_mps, delta, wheelbase_m))
+    if lateral <= max_lateral_mps2 or speed_mps <= 0:
+        return command, math.inf
+    lever = 0.5 * wheelbase_m * max_lateral_mps2
+    beta = math.asin(min(1.0, lever / speed_mps**2))
+    held = math.copysign(math.atan(2.0 * math.tan(beta)), delta)
+    beta_asked = abs(math.atan(0.5 * math.tan(delta)))
+    return dataclasses.replace(command, steering_rad=held), math.sqrt(lever / math.sin(beta_asked))
