@@ -1638,3 +1638,16 @@ def test_this_file_imports_no_simulator() -> None:
     names |= {n.module or "" for n in ast.walk(tree) if isinstance(n, ast.ImportFrom)}
     assert not {m for m in names if m.split(".")[0] in ("gymnasium", "highway_env")}
     assert not {m for m in names if m.startswith("esovg_drive.sim")}
+
+
+def test_the_settings_reference_in_the_docs_is_the_settings() -> None:
+    # docs/agent.md's table is generated from the dataclasses: a new or changed setting
+    # must regenerate it (the defaults are written in one place only).
+    from esovg_drive.driving.settings import markdown_table
+
+    docs = Path(__file__).resolve().parents[1] / "docs" / "agent.md"
+    table = markdown_table()
+    assert table in docs.read_text(encoding="utf-8")
+    for stage, cls in STAGES.items():
+        for item in fields(cls):
+            assert f"`{stage}.{item.name}`" in table

@@ -32,17 +32,17 @@ class SettingError(ValueError):
         return (type(self), (self.key, self.reason))
 
 
-def _num(default: float, bounds: str) -> Any:
+def _num(default: float, bounds: str, doc: str) -> Any:
     """A float field in ``bounds``, written as an interval such as ``"(0, 90)"``."""
-    return field(default=default, metadata={"bounds": bounds})
+    return field(default=default, metadata={"bounds": bounds, "doc": doc})
 
 
-def _int(default: int, bounds: str) -> Any:
-    return field(default=default, metadata={"bounds": bounds, "integer": True})
+def _int(default: int, bounds: str, doc: str) -> Any:
+    return field(default=default, metadata={"bounds": bounds, "integer": True, "doc": doc})
 
 
-def _choice(default: str, choices: tuple[str, ...]) -> Any:
-    return field(default=default, metadata={"choices": choices})
+def _choice(default: str, choices: tuple[str, ...], doc: str) -> Any:
+    return field(default=default, metadata={"choices": choices, "doc": doc})
 
 
 def _check_number(key: str, value: Any, bounds: str, integer: bool) -> float:
@@ -86,50 +86,76 @@ class _Checked:
 class PerceptionSettings(_Checked):
     """The scene around the ego: which vehicles, how grown, and which part of the road."""
 
-    safety_margin_m: float = _num(0.3, "[0, inf)")
-    """Every other vehicle's footprint grows by this beyond the ego's half size."""
-    footprint: str = _choice("aligned", FOOTPRINTS)
-    """``"exact"``: the Minkowski sum at the ego's heading; ``"aligned"``: the ego's bounding
-    box in each other vehicle's frame (conservative, half the vertices)."""
-    road_margin_m: float = _num(0.8, "[0, inf)")
-    """The road is shrunk by half the ego's width plus this (room for a car's corners when
-    it is not parallel to the road's edge)."""
-    window_margin_m: float = _num(30.0, "[0, inf)")
-    """Vehicles and road are taken within the target horizon plus this of the ego."""
-    region_cell_m: float = _num(25.0, "(0, inf)")
-    """The road window snaps to a grid of this step, so one clipped region serves while
-    the ego stays in a cell."""
+    safety_margin_m: float = _num(
+        0.3, "[0, inf)", "Every other vehicle's footprint grows by this beyond the ego's half size."
+    )
+    footprint: str = _choice(
+        "aligned",
+        FOOTPRINTS,
+        '``"exact"``: the Minkowski sum at the ego\'s heading; ``"aligned"``: the ego\'s bounding '
+        "box in each other vehicle's frame (conservative, half the vertices).",
+    )
+    road_margin_m: float = _num(
+        0.8,
+        "[0, inf)",
+        "The road is shrunk by half the ego's width plus this (room for a car's corners when it is"
+        " not parallel to the road's edge).",
+    )
+    window_margin_m: float = _num(
+        30.0,
+        "[0, inf)",
+        "Vehicles and road are taken within the target horizon plus this of the ego.",
+    )
+    region_cell_m: float = _num(
+        25.0,
+        "(0, inf)",
+        "The road window snaps to a grid of this step, so one clipped region serves while the ego "
+        "stays in a cell.",
+    )
 
 
 @dataclass(frozen=True)
 class PredictionSettings(_Checked):
     """Other vehicles' future: swept footprints for planning, lane forecasts for yielding."""
 
-    sweep_horizon_s: float = _num(1.0, "[0, inf)")
-    """Footprints are swept along the velocity relative to the ego over this time."""
-    unswept_angle_deg: float = _num(45.0, "[0, 180]")
-    """Vehicles heading more than this off the ego's cross its way: not swept (a straight
-    sweep across a curve would wall off the road), forecast along their lanes instead."""
-    lane_horizon_s: float = _num(3.0, "(0, inf)")
-    """Forecasts along the lanes (every branch a vehicle could take) reach this far."""
-    lane_steps: int = _int(12, "[1, 1000]")
-    """Forecast instants, evenly spaced up to ``lane_horizon_s``."""
+    sweep_horizon_s: float = _num(
+        1.0,
+        "[0, inf)",
+        "Footprints are swept along the velocity relative to the ego over this time.",
+    )
+    unswept_angle_deg: float = _num(
+        45.0,
+        "[0, 180]",
+        "Vehicles heading more than this off the ego's cross its way: not swept (a straight sweep "
+        "across a curve would wall off the road), forecast along their lanes instead.",
+    )
+    lane_horizon_s: float = _num(
+        3.0,
+        "(0, inf)",
+        "Forecasts along the lanes (every branch a vehicle could take) reach this far.",
+    )
+    lane_steps: int = _int(
+        12, "[1, 1000]", "Forecast instants, evenly spaced up to ``lane_horizon_s``."
+    )
 
 
 @dataclass(frozen=True)
 class TargetSettings(_Checked):
     """The target points Tp: route lanes ahead, pulled back to short of what blocks them."""
 
-    horizon_m: float = _num(60.0, "(0, inf)")
-    """Distance of the target point ahead along the route."""
-    min_horizon_m: float = _num(15.0, "(0, inf)")
-    """Another lane is a candidate only with this much free ahead (<= ``horizon_m``)."""
-    min_free_m: float = _num(2.0, "(0, inf)")
-    """The ego's own lane behind a leader is a candidate down to this much free."""
-    clearance_m: float = _num(1.0, "[0, inf)")
-    """A target stops this far short of the first obstacle in its lane."""
-    lane_change_cost_m: float = _num(2.0, "[0, inf)")
-    """Extra length charged per lane changed."""
+    horizon_m: float = _num(60.0, "(0, inf)", "Distance of the target point ahead along the route.")
+    min_horizon_m: float = _num(
+        15.0,
+        "(0, inf)",
+        "Another lane is a candidate only with this much free ahead (<= ``horizon_m``).",
+    )
+    min_free_m: float = _num(
+        2.0, "(0, inf)", "The ego's own lane behind a leader is a candidate down to this much free."
+    )
+    clearance_m: float = _num(
+        1.0, "[0, inf)", "A target stops this far short of the first obstacle in its lane."
+    )
+    lane_change_cost_m: float = _num(2.0, "[0, inf)", "Extra length charged per lane changed.")
 
     def __post_init__(self) -> None:
         super().__post_init__()
@@ -144,72 +170,102 @@ class TargetSettings(_Checked):
 class PlanningSettings(_Checked):
     """ESOVG (or the full VG) to each target; a region with many vertices is clipped first."""
 
-    method: str = _choice("esovg", METHODS)
-    """``"esovg"`` (the paper's), ``"esovg-add"`` or ``"vg"`` (the full visibility graph)."""
-    rho_deg: float = _num(20.0, "(0, 90)")
-    """Initial opening angle of the equilateral space."""
-    rho_step_deg: float = _num(5.0, "(0, inf)")
-    """Widening step of the opening angle."""
-    clip_min_vertices: int = _int(60, "[0, 1000000000]")
-    """Regions with more vertices are first clipped to an ellipse around start and goal."""
-    clip_detour: float = _num(1.25, "[1, inf)")
-    """The ellipse's string is this times the start-goal distance plus ``clip_slack_m``."""
-    clip_slack_m: float = _num(10.0, "[0, inf)")
-    ellipse_sides: int = _int(24, "[3, 1000]")
-    """Sides of the polygon circumscribing the ellipse."""
+    method: str = _choice(
+        "esovg",
+        METHODS,
+        '``"esovg"`` (the paper\'s), ``"esovg-add"`` or ``"vg"`` (the full visibility graph).',
+    )
+    rho_deg: float = _num(20.0, "(0, 90)", "Initial opening angle of the equilateral space.")
+    rho_step_deg: float = _num(5.0, "(0, inf)", "Widening step of the opening angle.")
+    clip_min_vertices: int = _int(
+        60,
+        "[0, 1000000000]",
+        "Regions with more vertices are first clipped to an ellipse around start and goal.",
+    )
+    clip_detour: float = _num(
+        1.25,
+        "[1, inf)",
+        "The ellipse's string is this times the start-goal distance plus ``clip_slack_m``.",
+    )
+    clip_slack_m: float = _num(10.0, "[0, inf)", "Slack added to the ellipse's string.")
+    ellipse_sides: int = _int(24, "[3, 1000]", "Sides of the polygon circumscribing the ellipse.")
 
 
 @dataclass(frozen=True)
 class TrackingSettings(_Checked):
     """Rear-axle pure pursuit on the path, never cutting a corner."""
 
-    lookahead_gain_s: float = _num(0.6, "[0, inf)")
-    """Look-ahead = gain x speed + ``lookahead_min_m``."""
-    lookahead_min_m: float = _num(6.0, "(0, inf)")
-    """Look-ahead distance at standstill."""
-    lookahead_floor_m: float = _num(4.0, "(0, inf)")
-    """Where the chord would leave the road, the look-ahead shrinks down to this."""
-    lookahead_shrink: float = _num(0.7, "(0, 1)")
-    """Factor of each shrinking step."""
-    wheelbase_m: float = _num(5.0, "(0, inf)")
-    """The ego's wheelbase (highway-env's kinematic vehicle: its length)."""
+    lookahead_gain_s: float = _num(
+        0.6, "[0, inf)", "Look-ahead = gain x speed + ``lookahead_min_m``."
+    )
+    lookahead_min_m: float = _num(6.0, "(0, inf)", "Look-ahead distance at standstill.")
+    lookahead_floor_m: float = _num(
+        4.0,
+        "(0, inf)",
+        "Where the chord would leave the road, the look-ahead shrinks down to this.",
+    )
+    lookahead_shrink: float = _num(0.7, "(0, 1)", "Factor of each shrinking step.")
+    wheelbase_m: float = _num(
+        5.0, "(0, inf)", "The ego's wheelbase (highway-env's kinematic vehicle: its length)."
+    )
 
 
 @dataclass(frozen=True)
 class SpeedSettings(_Checked):
     """IDM on what the path meets (leader, traffic to yield to), held to the curves ahead."""
 
-    target_speed_mps: float = _num(25.0, "(0, inf)")
-    """Desired speed on a free road."""
-    max_accel_mps2: float = _num(3.0, "(0, inf)")
-    comfortable_decel_mps2: float = _num(5.0, "(0, inf)")
-    max_decel_mps2: float = _num(5.0, "(0, inf)")
-    """Hardest braking of the command (highway-env's action allows 5)."""
-    time_headway_s: float = _num(1.5, "[0, inf)")
-    min_gap_m: float = _num(5.0, "[0, inf)")
-    """Bumper-to-bumper gap kept at standstill."""
-    max_lateral_accel_mps2: float = _num(4.0, "(0, inf)")
-    """Speed times yaw rate is held to this: on the lane's and the path's curves ahead, and
-    on the curvature that the steering command asks for."""
-    curve_preview_m: float = _num(20.0, "[0, inf)")
-    """Curves are looked at within the braking distance plus this."""
-    min_curve_speed_mps: float = _num(1.0, "(0, inf)")
-    """A curve never holds the desired speed below this."""
-    no_path_decel_mps2: float = _num(1.0, "[0, inf)")
-    """With no path the ego brakes at least this much, harder where IDM needs it."""
-    moving_speed_mps: float = _num(0.5, "[0, inf)")
-    """Vehicles slower than this are standing: leaders, not traffic to yield to."""
-    crossing_angle_deg: float = _num(20.0, "[0, 180]")
-    """Moving vehicles heading more than this off the ego's are crossing traffic."""
-    yield_min_speed_mps: float = _num(5.0, "[0, inf)")
-    """The ego is assumed to go on at least this fast when checking whom to yield to (a
-    waiting ego asks "may I go now?")."""
-    beside_min_offset_m: float = _num(2.0, "[0, inf)")
-    """Vehicles beside the ego (another lane): at least this far to its side, ..."""
-    beside_behind_m: float = _num(15.0, "[0, inf)")
-    """... from this far behind it ..."""
-    beside_ahead_m: float = _num(5.0, "[0, inf)")
-    """... to this far ahead."""
+    target_speed_mps: float = _num(25.0, "(0, inf)", "Desired speed on a free road.")
+    max_accel_mps2: float = _num(3.0, "(0, inf)", "IDM's maximum acceleration, and the command's.")
+    comfortable_decel_mps2: float = _num(
+        5.0, "(0, inf)", "IDM's comfortable deceleration; also the braking assumed before curves."
+    )
+    max_decel_mps2: float = _num(
+        5.0, "(0, inf)", "Hardest braking of the command (highway-env's action allows 5)."
+    )
+    time_headway_s: float = _num(1.5, "[0, inf)", "IDM's desired time gap to the leader.")
+    min_gap_m: float = _num(5.0, "[0, inf)", "Bumper-to-bumper gap kept at standstill.")
+    max_lateral_accel_mps2: float = _num(
+        4.0,
+        "(0, inf)",
+        "Speed times yaw rate is held to this: on the lane's and the path's curves ahead, and on "
+        "the curvature that the steering command asks for.",
+    )
+    curve_preview_m: float = _num(
+        20.0, "[0, inf)", "Curves are looked at within the braking distance plus this."
+    )
+    min_curve_speed_mps: float = _num(
+        1.0, "(0, inf)", "A curve never holds the desired speed below this."
+    )
+    no_path_decel_mps2: float = _num(
+        1.0,
+        "[0, inf)",
+        "With no path the ego brakes at least this much, harder where IDM needs it.",
+    )
+    moving_speed_mps: float = _num(
+        0.5, "[0, inf)", "Vehicles slower than this are standing: leaders, not traffic to yield to."
+    )
+    crossing_angle_deg: float = _num(
+        20.0,
+        "[0, 180]",
+        "Moving vehicles heading more than this off the ego's are crossing traffic.",
+    )
+    yield_min_speed_mps: float = _num(
+        5.0,
+        "[0, inf)",
+        "The ego is assumed to go on at least this fast when checking whom to yield to (a waiting "
+        'ego asks "may I go now?").',
+    )
+    beside_min_offset_m: float = _num(
+        2.0,
+        "[0, inf)",
+        "Vehicles beside the ego (another lane, yielded to): at least this far to its side.",
+    )
+    beside_behind_m: float = _num(
+        15.0, "[0, inf)", "Vehicles beside the ego: from this far behind it."
+    )
+    beside_ahead_m: float = _num(
+        5.0, "[0, inf)", "Vehicles beside the ego: up to this far ahead of it."
+    )
 
 
 #: Stage name (the preset's table) -> its settings class, in pipeline order.
@@ -245,3 +301,18 @@ class AgentSettings:
             name: {f.name: getattr(getattr(self, name), f.name) for f in fields(cls)}
             for name, cls in STAGES.items()
         }
+
+
+def markdown_table() -> str:
+    """Every setting of every stage as a markdown table: key, default, range, meaning (the
+    reference in ``docs/agent.md`` is this text)."""
+    lines = ["| key | default | range | meaning |", "|---|---|---|---|"]
+    for stage, cls in STAGES.items():
+        for item in fields(cls):
+            meta = item.metadata
+            allowed = meta.get("bounds") or " / ".join(f"`{c}`" for c in meta["choices"])
+            default = (
+                f"`{item.default!r}`" if isinstance(item.default, str) else f"{item.default:g}"
+            )
+            lines.append(f"| `{stage}.{item.name}` | {default} | {allowed} | {meta['doc']} |")
+    return "\n".join(lines)
