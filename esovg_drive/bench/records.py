@@ -7,6 +7,7 @@ import json
 import os
 import platform
 import socket
+import subprocess
 import sys
 from collections.abc import Iterable, Mapping, Sequence
 from datetime import UTC, datetime
@@ -32,10 +33,41 @@ def _cpu_model() -> str:
     return platform.processor() or platform.machine()
 
 
+def _git(args: Sequence[str], cwd: Path) -> str | None:
+    try:
+        done = subprocess.run(
+            ["git", *args], cwd=cwd, capture_output=True, text=True, timeout=10, check=True
+        )
+    except (OSError, subprocess.SubprocessError):
+        return None
+    return done.stdout
+
+
+def provenance() -> dict[str, Any]:
+    """What ran: the package version, the git commit of the checkout it was imported from
+    (``None`` for an installed copy) and whether tracked files differed from it, the
+    command line and the working directory."""
+    source = Path(__file__).resolve().parents[2]
+    commit = dirty = None
+    if (source / ".git").exists():
+        head = _git(["rev-parse", "HEAD"], source)
+        status = _git(["status", "--porcelain", "--untracked-files=no"], source)
+        commit = head.strip() if head else None
+        dirty = bool(status.strip()) if status is not None else None
+    return {
+        "version": _version("esovg-drive"),
+        "git_commit": commit,
+        "git_dirty": dirty,
+        "command": [Path(sys.argv[0]).name, *sys.argv[1:]] if sys.argv else [],
+        "cwd": os.getcwd(),
+    }
+
+
 def machine_header(
     settings: Mapping[str, Any], extra_packages: Sequence[str] = ()
 ) -> dict[str, Any]:
-    """Host, CPU, Python and library versions (GEOS included), the time and ``settings``."""
+    """Host, CPU, Python and library versions (GEOS included), the time, what ran
+    (:func:`provenance`) and ``settings``."""
     import numpy
     import shapely
 
@@ -51,6 +83,7 @@ def machine_header(
         "shapely": shapely.__version__,
         "geos": shapely.geos_version_string,
         "packages": {name: _version(name) for name in packages},
+        "provenance": provenance(),
         "settings": dict(settings),
     }
 
