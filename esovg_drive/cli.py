@@ -519,8 +519,8 @@ def build_parser() -> argparse.ArgumentParser:
     run_p.add_argument(
         "--env",
         default="highway",
-        help="env preset: a name (highway, highway-dense, merge, roundabout) "
-        "or a path to a .toml file",
+        help="env preset: a name (highway, highway-dense, merge, roundabout, "
+        "roundabout-empty) or a path to a .toml file",
     )
     run_p.add_argument(
         "--agent",

@@ -2,8 +2,10 @@
 
 Files in the output folder:
 
-* ``episodes.csv``: one row per episode (outcome, distance, speed, latency percentiles);
-* ``steps.csv``: one row per simulation step;
+* ``episodes.csv``: one row per episode (outcome, success and time to the goal, distance,
+  speed, lateral acceleration p99, latency percentiles);
+* ``steps.csv``: one row per simulation step (timings, the plan, the ego's pose, speed and
+  measured yaw rate and lateral acceleration);
 * ``run.json``: the resolved presets and the versions of Python, numpy, shapely, GEOS,
   gymnasium and highway-env, so the run can be reproduced.
 
@@ -38,14 +40,16 @@ from esovg_drive.presets import AgentPreset, EnvPreset, preset_record
 
 EPISODE_FIELDS = (
     "episode", "seed", "steps", "crashed", "offroad", "terminated", "truncated", "failed",
-    "distance_m", "mean_speed_mps", "plan_p50_ms", "plan_p99_ms", "plan_max_ms",
-    "env_step_p50_ms", "mean_considered", "mean_total", "n_no_path", "n_dropped", "error",
+    "success", "time_to_goal_s", "distance_m", "mean_speed_mps", "lat_accel_p99_mps2",
+    "plan_p50_ms", "plan_p99_ms", "plan_max_ms", "env_step_p50_ms", "mean_considered",
+    "mean_total", "n_no_path", "n_dropped", "error",
 )  # fmt: skip
 STEP_FIELDS = (
     "episode", "step", "plan_ms", "env_step_ms", "cspace_ms", "planner_ms", "prepare_ms",
     "filter_ms", "graph_ms", "search_ms", "validate_ms", "control_ms", "n_plans", "straight",
     "n_dropped", "obstacles_total", "obstacles_considered", "rho_deg", "widenings", "path_found",
-    "path_length_m", "status", "x_m", "y_m", "heading_rad", "speed_mps", "crashed", "offroad",
+    "path_length_m", "status", "x_m", "y_m", "heading_rad", "speed_mps", "yaw_rate_radps",
+    "lateral_accel_mps2", "crashed", "offroad",
 )  # fmt: skip
 #: Columns that hold wall-clock timings (they differ between otherwise identical runs).
 TIMING_FIELDS = frozenset(
@@ -121,6 +125,60 @@ def run_episode(
             observer.on_end(env, agent, episode)
 
 
+def yaw_rate_and_lateral_accel(
+    heading_rad: float, new_heading_rad: float, speed_mps: float, new_speed_mps: float, dt_s: float
+) -> tuple[float, float]:
+    """The measured yaw rate (rad/s) and lateral acceleration (m/s^2) over one step of ``dt_s``.
+
+    The yaw rate is the heading change wrapped to (-pi, pi] over ``dt_s``; the lateral
+    acceleration is the step's mean speed times it, signed as the yaw rate (highway-env's
+    heading grows from +x towards +y). This is what the car does, not what its lane bends.
+
+    >>> yaw, lat = yaw_rate_and_lateral_accel(3.13, -3.13, 10.0, 10.0, 0.1)
+    >>> round(yaw, 6), round(lat, 5)
+    (0.231853, 2.31853)
+    """
+    turn = math.pi - (math.pi - (new_heading_rad - heading_rad)) % (2 * math.pi)
+    yaw_rate = turn / dt_s
+    return yaw_rate, 0.5 * (speed_mps + new_speed_mps) * yaw_rate
+
+
+def _step_row(
+    episode: int, k: int, timings_ms: tuple[float, float], report: Any, ego: Any, info: Any
+) -> dict[str, Any]:
+    """The ``steps.csv`` row of step ``k`` (without the yaw-rate columns)."""
+    return {
+        "episode": episode,
+        "step": k,
+        "plan_ms": round(timings_ms[0], 4),
+        "env_step_ms": round(timings_ms[1], 4),
+        "cspace_ms": round(report.cspace_ms, 4),
+        "planner_ms": round(report.planner_ms, 4),
+        "prepare_ms": round(report.prepare_ms, 4),
+        "filter_ms": round(report.filter_ms, 4),
+        "graph_ms": round(report.graph_ms, 4),
+        "search_ms": round(report.search_ms, 4),
+        "validate_ms": round(report.validate_ms, 4),
+        "control_ms": round(report.control_ms, 4),
+        "n_plans": report.n_plans,
+        "straight": bool(getattr(report, "straight", False)),
+        "n_dropped": report.n_dropped,
+        "obstacles_total": report.obstacles_total,
+        "obstacles_considered": report.obstacles_considered,
+        "rho_deg": report.rho_deg,
+        "widenings": report.widenings,
+        "path_found": report.path_found,
+        "path_length_m": report.path_length_m,
+        "status": report.status,
+        "x_m": float(ego.position[0]),
+        "y_m": float(ego.position[1]),
+        "heading_rad": float(ego.heading),
+        "speed_mps": float(ego.speed),
+        "crashed": bool(ego.crashed),
+        "offroad": bool(info.get("offroad", False)),
+    }
+
+
 def _episode_loop(
     env: Any,
     agent: Any,
@@ -130,11 +188,13 @@ def _episode_loop(
     observer: StepObserver | None,
 ) -> EpisodeResult:
     u = env.unwrapped
+    dt_s = 1.0 / float(u.config["policy_frequency"])  # one env.step of simulated time
     steps: list[dict[str, Any]] = []
-    plan_ms: list[float] = []
-    env_ms: list[float] = []
+    timings: list[tuple[float, float]] = []
     distance = 0.0
-    position = np.array(u.vehicle.position, dtype=float)
+    ego = u.vehicle
+    position = np.array(ego.position, dtype=float)
+    heading, speed = float(ego.heading), float(ego.speed)
     terminated = truncated = False
     info: dict[str, Any] = {}
     k = 0
@@ -156,54 +216,50 @@ def _episode_loop(
         new_position = np.array(ego.position, dtype=float)
         distance += float(np.hypot(*(new_position - position)))
         position = new_position
-        report = agent.last
-        plan_ms.append((t1 - t0) * 1e3)
-        env_ms.append((t2 - t1b) * 1e3)
-        steps.append(
-            {
-                "episode": episode,
-                "step": k,
-                "plan_ms": round(plan_ms[-1], 4),
-                "env_step_ms": round(env_ms[-1], 4),
-                "cspace_ms": round(report.cspace_ms, 4),
-                "planner_ms": round(report.planner_ms, 4),
-                "prepare_ms": round(report.prepare_ms, 4),
-                "filter_ms": round(report.filter_ms, 4),
-                "graph_ms": round(report.graph_ms, 4),
-                "search_ms": round(report.search_ms, 4),
-                "validate_ms": round(report.validate_ms, 4),
-                "control_ms": round(report.control_ms, 4),
-                "n_plans": report.n_plans,
-                "straight": bool(getattr(report, "straight", False)),
-                "n_dropped": report.n_dropped,
-                "obstacles_total": report.obstacles_total,
-                "obstacles_considered": report.obstacles_considered,
-                "rho_deg": report.rho_deg,
-                "widenings": report.widenings,
-                "path_found": report.path_found,
-                "path_length_m": report.path_length_m,
-                "status": report.status,
-                "x_m": float(ego.position[0]),
-                "y_m": float(ego.position[1]),
-                "heading_rad": float(ego.heading),
-                "speed_mps": float(ego.speed),
-                "crashed": bool(ego.crashed),
-                "offroad": bool(info.get("offroad", False)),
-            }
+        timings.append(((t1 - t0) * 1e3, (t2 - t1b) * 1e3))
+        row = _step_row(episode, k, timings[-1], agent.last, ego, info)
+        yaw, lat = yaw_rate_and_lateral_accel(
+            heading, row["heading_rad"], speed, row["speed_mps"], dt_s
         )
+        row["yaw_rate_radps"], row["lateral_accel_mps2"] = yaw, lat
+        heading, speed = row["heading_rad"], row["speed_mps"]
+        steps.append(row)
         k += 1
+    row = _episode_row(episode, seed, steps, timings, u, (terminated, truncated))
+    success = bool(info.get("success", False)) and not (row["crashed"] or row["offroad"])
+    row["success"] = success
+    row["time_to_goal_s"] = round(len(steps) * dt_s, 6) if success else math.nan
+    row["distance_m"] = round(distance, 4)
+    return EpisodeResult(row, steps)
+
+
+def _episode_row(
+    episode: int,
+    seed: int,
+    steps: list[dict[str, Any]],
+    timings: list[tuple[float, float]],
+    u: Any,
+    ends: tuple[bool, bool],
+) -> dict[str, Any]:
+    """The ``episodes.csv`` row of a finished episode (success, time to goal and distance
+    are the caller's)."""
+    plan_ms = [t[0] for t in timings]
+    env_ms = [t[1] for t in timings]
     speeds = [s["speed_mps"] for s in steps]
-    row = {
+    return {
         "episode": episode,
         "seed": seed,
         "steps": len(steps),
         "crashed": bool(u.vehicle.crashed),
         "offroad": any(s["offroad"] for s in steps),
-        "terminated": bool(terminated),
-        "truncated": bool(truncated),
+        "terminated": bool(ends[0]),
+        "truncated": bool(ends[1]),
         "failed": False,
-        "distance_m": round(distance, 4),
+        "success": False,
+        "time_to_goal_s": math.nan,
+        "distance_m": math.nan,
         "mean_speed_mps": float(np.mean(speeds)) if speeds else math.nan,
+        "lat_accel_p99_mps2": _percentile([abs(s["lateral_accel_mps2"]) for s in steps], 99),
         "plan_p50_ms": _percentile(plan_ms, 50),
         "plan_p99_ms": _percentile(plan_ms, 99),
         "plan_max_ms": max(plan_ms) if plan_ms else math.nan,
@@ -216,7 +272,6 @@ def _episode_loop(
         "n_dropped": sum(s["n_dropped"] for s in steps),
         "error": "",
     }
-    return EpisodeResult(row, steps)
 
 
 @dataclass(frozen=True)
@@ -229,7 +284,13 @@ class RunSummary:
     failed: int
     crashed: int
     offroad: int
+    succeeded: int
+    """Episodes that reached their goal without a crash or leaving the road."""
+    mean_time_to_goal_s: float
+    """Mean simulated time to the goal of the episodes that reached it, s (nan: none did)."""
     mean_speed_mps: float
+    lat_accel_p99_mps2: float
+    """p99 of the measured lateral acceleration's magnitude over every step, m/s^2."""
     plan_p50_ms: float
     plan_p99_ms: float
     env_step_p50_ms: float
@@ -244,15 +305,24 @@ class RunSummary:
     def plan_p99_over_env_p50(self) -> float:
         return self.plan_p99_ms / self.env_step_p50_ms if self.env_step_p50_ms else math.nan
 
+    @property
+    def success_rate(self) -> float:
+        """Share of the episodes that did not fail that reached their goal (nan: none)."""
+        ok = self.episodes - self.failed
+        return self.succeeded / ok if ok else math.nan
+
     def table(self) -> str:
         ok = self.episodes - self.failed
         rate = 100.0 * self.crashed / ok if ok else math.nan
         lines = [
-            "| episodes | failed | crashed | off-road | mean speed (m/s) | plan p50 / p99 (ms) "
+            "| episodes | failed | crashed | off-road | success | time to goal (s) "
+            "| mean speed (m/s) | lat. accel p99 (m/s²) | plan p50 / p99 (ms) "
             "| env.step p50 (ms) | plan p99 / env p50 | steps without path |",
-            "|---|---|---|---|---|---|---|---|---|",
+            "|---|---|---|---|---|---|---|---|---|---|---|---|",
             f"| {self.episodes} | {self.failed} | {self.crashed} ({rate:.1f} %) | {self.offroad} "
-            f"| {self.mean_speed_mps:.2f} | {self.plan_p50_ms:.3f} / {self.plan_p99_ms:.3f} "
+            f"| {self.succeeded} ({100.0 * self.success_rate:.1f} %) "
+            f"| {self.mean_time_to_goal_s:.2f} | {self.mean_speed_mps:.2f} "
+            f"| {self.lat_accel_p99_mps2:.2f} | {self.plan_p50_ms:.3f} / {self.plan_p99_ms:.3f} "
             f"| {self.env_step_p50_ms:.2f} | {self.plan_p99_over_env_p50:.3f} | {self.n_no_path} |",
         ]
         return "\n".join(lines)
@@ -315,7 +385,18 @@ def complete_rows(path: Path, fields: tuple[str, ...]) -> list[dict[str, str]]:
         if header is None:
             return rows
         if header != list(fields):
-            raise ResumeError(f"resume: {path}: its columns are not those of this version")
+            missing = [f for f in fields if f not in header]
+            extra = [f for f in header if f not in fields]
+            what = "; ".join(
+                f"{label} {', '.join(names)}"
+                for label, names in (("lacks", missing), ("has unknown", extra))
+                if names
+            )
+            raise ResumeError(
+                f"resume: {path}: its columns are not those of this version "
+                f"({what or 'in another order'}); an older run cannot be continued "
+                "(use another --out, or run without --resume to start over)"
+            )
         for values in reader:
             if len(values) != len(fields):
                 break
@@ -373,11 +454,15 @@ class _Totals:
         self.plan_ms = array("d")
         self.env_ms = array("d")
         self.speeds = array("d")
+        self.lat_accel = array("d")  # |lateral acceleration| of every step, m/s^2
+        self.times_to_goal = array("d")
         self.episodes = self.failed = self.crashed = self.offroad = self.no_path = 0
+        self.succeeded = 0
 
     def add_steps(self, steps: list[dict[str, Any]]) -> None:
         self.plan_ms.extend(float(s["plan_ms"]) for s in steps)
         self.env_ms.extend(float(s["env_step_ms"]) for s in steps)
+        self.lat_accel.extend(abs(float(s["lateral_accel_mps2"])) for s in steps)
 
     def add_row(self, row: dict[str, Any]) -> None:
         self.episodes += 1
@@ -388,6 +473,9 @@ class _Totals:
         self.crashed += int(_flag(row["crashed"]))
         self.offroad += int(_flag(row["offroad"]))
         self.no_path += int(row["n_no_path"])
+        if _flag(row["success"]):
+            self.succeeded += 1
+            self.times_to_goal.append(float(row["time_to_goal_s"]))
 
 
 def _check_run_args(
@@ -561,7 +649,12 @@ def run(
         failed=totals.failed,
         crashed=totals.crashed,
         offroad=totals.offroad,
+        succeeded=totals.succeeded,
+        mean_time_to_goal_s=float(np.mean(totals.times_to_goal))
+        if totals.times_to_goal
+        else math.nan,
         mean_speed_mps=float(np.mean(totals.speeds)) if totals.speeds else math.nan,
+        lat_accel_p99_mps2=_percentile(totals.lat_accel, 99),
         plan_p50_ms=_percentile(totals.plan_ms, 50),
         plan_p99_ms=_percentile(totals.plan_ms, 99),
         env_step_p50_ms=_percentile(totals.env_ms, 50),

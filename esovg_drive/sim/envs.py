@@ -351,7 +351,7 @@ class EsovgRoundaboutEnv(_ReplanningMixin, RoundaboutEnv):
         config = super().default_config()
         config.update(
             {
-                "duration": 20,  # s: reaching the exit in traffic takes 12-16 s, alone 11.8 s
+                "duration": 20,  # s: the agent's exit takes 11.8 s alone, <= 16.3 s in traffic
                 "route": ["ser", "ses", "se", "ex", "ee", "nx", "nxs", "nxr"],
                 "goal_on_last_edge_m": 0.0,  # the start of the exit road, past its S-bend
             }
