@@ -558,7 +558,37 @@ def build_parser() -> argparse.ArgumentParser:
         help="output folder; static/ and sim/ are written inside it (default results/bench)",
     )
     bench.add_argument("--no-progress", action="store_true", help="hide the progress bar")
+    report_p = sub.add_parser(
+        "report", help="a markdown results page (to stdout) from run folders of `run`"
+    )
+    report_p.add_argument("runs", nargs="+", type=Path, help="run folders (--out of `run`)")
+    report_p.add_argument(
+        "--compare",
+        action="append",
+        default=[],
+        metavar="A,B",
+        help="two run folders whose trajectories must be identical (repeatable)",
+    )
     return parser
+
+
+def _run_report(args: argparse.Namespace) -> int:
+    from esovg_drive.report import ReportError, report
+
+    pairs = []
+    for text in args.compare:
+        parts = text.split(",")
+        if len(parts) != 2:
+            print(f"esovg-drive: --compare: expected A,B (two run folders), got {text!r}",
+                  file=sys.stderr)  # fmt: skip
+            return 2
+        pairs.append((Path(parts[0]), Path(parts[1])))
+    try:
+        sys.stdout.write(report(args.runs, pairs))
+    except ReportError as exc:
+        print(f"esovg-drive: {exc}", file=sys.stderr)
+        return 2
+    return 0
 
 
 def main(argv: Sequence[str] | None = None) -> int:
@@ -567,6 +597,8 @@ def main(argv: Sequence[str] | None = None) -> int:
     args = parser.parse_args(argv)
     if args.command == "run":
         return _run_episodes(args)
+    if args.command == "report":
+        return _run_report(args)
     if args.command == "bench":
         if args.bench_command == "static":
             return _run_static(args)

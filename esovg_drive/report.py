@@ -1,0 +1,193 @@
+"""Results pages from run folders: ``esovg-drive report DIR ...`` writes markdown to stdout.
+
+Every number comes from the runs' ``episodes.csv`` (finished rows only) and every run is named
+with the command, commit, machine and versions its ``run.json`` recorded, so a results page is
+regenerated, never typed in.
+"""
+
+from __future__ import annotations
+
+import csv
+import json
+import math
+from collections.abc import Sequence
+from dataclasses import dataclass
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+
+
+class ReportError(ValueError):
+    """A run folder that cannot be reported; the message names it."""
+
+
+@dataclass(frozen=True)
+class Run:
+    """One run folder: its record and its finished episodes."""
+
+    path: Path
+    record: dict[str, Any]
+    episodes: list[dict[str, str]]
+
+    @property
+    def env(self) -> str:
+        return str(self.record.get("settings", {}).get("env", {}).get("name", "?"))
+
+    @property
+    def agent(self) -> str:
+        return str(self.record.get("settings", {}).get("agent", {}).get("name", "?"))
+
+    def column(self, name: str) -> np.ndarray:
+        """A numeric column over the episodes that did not fail (empty cells: nan)."""
+        out = [
+            float(row[name]) if row.get(name) not in (None, "") else math.nan
+            for row in self.episodes
+            if row.get("failed") != "True"
+        ]
+        return np.asarray(out, dtype=float)
+
+    def flags(self, name: str) -> np.ndarray:
+        return np.asarray(
+            [row.get(name) == "True" for row in self.episodes if row.get("failed") != "True"]
+        )
+
+
+def load_run(path: Path) -> Run:
+    """The run in folder ``path`` (its ``run.json`` and ``episodes.csv``)."""
+    record_path, episodes_path = path / "run.json", path / "episodes.csv"
+    if not record_path.is_file() or not episodes_path.is_file():
+        raise ReportError(f"{path}: not a run folder (needs run.json and episodes.csv)")
+    try:
+        record = json.loads(record_path.read_text(encoding="utf-8"))
+    except (OSError, json.JSONDecodeError) as exc:
+        raise ReportError(f"{record_path}: unreadable run record: {exc}") from None
+    with episodes_path.open(newline="", encoding="utf-8") as f:
+        episodes = [row for row in csv.DictReader(f) if row.get("error") is not None]
+    return Run(path, record, episodes)
+
+
+def _mean(values: np.ndarray, digits: int) -> str:
+    values = values[np.isfinite(values)]
+    return f"{float(np.mean(values)):.{digits}f}" if len(values) else "-"
+
+
+def _seeds(run: Run) -> str:
+    seeds = sorted(int(row["seed"]) for row in run.episodes)
+    return f"{seeds[0]}-{seeds[-1]}" if seeds else "-"
+
+
+def outcome_row(run: Run) -> str:
+    """One markdown row: outcomes, speed, lateral acceleration, time to the goal."""
+    n = len(run.flags("crashed"))
+    failed = len(run.episodes) - n
+    success = run.flags("success") if run.episodes and "success" in run.episodes[0] else None
+    rate = (
+        f"{100.0 * success.mean():.0f} % ({int(success.sum())})"
+        if success is not None and n
+        else "-"
+    )
+    to_goal = _mean(run.column("time_to_goal_s"), 2) if success is not None else "-"
+    lateral = run.column("lat_accel_p99_mps2") if success is not None else np.zeros(0)
+    lat = f"{float(np.nanmax(lateral)):.2f}" if len(lateral) and np.isfinite(lateral).any() else "-"
+    crashed, offroad = int(run.flags("crashed").sum()), int(run.flags("offroad").sum())
+    speed = _mean(run.column("mean_speed_mps"), 2)
+    return (
+        f"| {run.env} | {run.agent} | {n} ({_seeds(run)}) | {failed} | {crashed} | {offroad} "
+        f"| {rate} | {to_goal} | {speed} | {lat} |"
+    )
+
+
+OUTCOME_HEADER = (
+    "| env | agent | episodes (seeds) | failed | crashed | off-road | success | "
+    "mean time to goal (s) | mean speed (m/s) | lateral accel., worst episode p99 (m/s²) |\n"
+    "|---|---|---|---|---|---|---|---|---|---|"
+)
+
+
+def latency_row(run: Run) -> str:
+    """Planning p50 / p99 against ``env.step``'s median, pooled over the run's episodes
+    (medians of the per-episode figures; a run with more than one worker says so)."""
+    workers = run.record.get("settings", {}).get("workers", "?")
+    p50, p99 = run.column("plan_p50_ms"), run.column("plan_p99_ms")
+    env = run.column("env_step_p50_ms")
+    ratio = float(np.nanmedian(p99 / env)) if len(env) else math.nan
+    return (
+        f"| {run.env} | {run.agent} | {workers} | {float(np.nanmedian(p50)):.2f} "
+        f"| {float(np.nanmedian(p99)):.2f} | {float(np.nanmedian(env)):.2f} | {ratio:.3f} |"
+    )
+
+
+LATENCY_HEADER = (
+    "| env | agent | workers | plan p50 (ms) | plan p99 (ms) | env.step p50 (ms) "
+    "| plan p99 / env.step p50 |\n|---|---|---|---|---|---|---|"
+)
+
+
+def provenance_line(run: Run) -> str:
+    """How the run was made: command, commit, machine, versions, date."""
+    r = run.record
+    prov = r.get("provenance") or {}
+    command = " ".join(prov.get("command") or []) or "(not recorded)"
+    commit = prov.get("git_commit")
+    state = (
+        "not recorded"
+        if commit is None
+        else commit[:7] + (" (dirty)" if prov.get("git_dirty") else "")
+    )
+    packages = r.get("packages") or {}
+    named = (
+        ("python", r.get("python")), ("numpy", r.get("numpy")), ("shapely", r.get("shapely")),
+        ("highway-env", packages.get("highway-env")),
+    )  # fmt: skip
+    versions = ", ".join(f"{k} {v}" for k, v in named if v)
+    machine = f"{r.get('host', '?')} ({r.get('cpu', '?')}, {r.get('cpu_count', '?')} cores)"
+    return (
+        f"- `{run.path.name}`: `{command}` at commit {state}; {machine}; {versions}; "
+        f"{r.get('created_utc', '?')}"
+    )
+
+
+def same_trajectories(a: Run, b: Run) -> tuple[int, int, bool]:
+    """Episodes and steps that two runs share (by seed), and whether the ego's pose and
+    speed agree exactly on every one of them."""
+
+    def poses(run: Run) -> dict[tuple[int, int], tuple[str, ...]]:
+        seed_of = {row["episode"]: int(row["seed"]) for row in run.episodes}
+        out = {}
+        with (run.path / "steps.csv").open(newline="", encoding="utf-8") as f:
+            for row in csv.DictReader(f):
+                if row["episode"] in seed_of:
+                    key = (seed_of[row["episode"]], int(row["step"]))
+                    out[key] = (row["x_m"], row["y_m"], row["heading_rad"], row["speed_mps"])
+        return out
+
+    pa, pb = poses(a), poses(b)
+    shared = pa.keys() & pb.keys()
+    seeds_a = {s for s, _ in pa}
+    seeds_b = {s for s, _ in pb}
+    episodes = len(seeds_a & seeds_b)
+    lengths_agree = all(
+        {k for k in pa if k[0] == s} == {k for k in pb if k[0] == s} for s in seeds_a & seeds_b
+    )
+    return episodes, len(shared), lengths_agree and all(pa[k] == pb[k] for k in shared)
+
+
+def report(paths: Sequence[Path], compare: Sequence[tuple[Path, Path]] = ()) -> str:
+    """The markdown page for the runs in ``paths`` (and the trajectory comparisons)."""
+    runs = [load_run(Path(p)) for p in paths]
+    lines = ["### Outcomes", "", OUTCOME_HEADER, *(outcome_row(r) for r in runs), ""]
+    lines += ["### Planning cost", "", LATENCY_HEADER, *(latency_row(r) for r in runs), ""]
+    if compare:
+        lines += ["### Same trajectories", ""]
+        for pa, pb in compare:
+            a, b = load_run(Path(pa)), load_run(Path(pb))
+            episodes, steps, same = same_trajectories(a, b)
+            verdict = "identical" if same else "DIFFERENT"
+            lines.append(
+                f"- {a.env}: `{a.agent}` and `{b.agent}` on {episodes} shared seeds, "
+                f"{steps} steps: {verdict} (ego position, heading and speed as written)"
+            )
+        lines.append("")
+    lines += ["### Runs", "", *(provenance_line(r) for r in runs)]
+    return "\n".join(lines) + "\n"
