@@ -242,7 +242,7 @@ def play_local(jobs: Sequence[EpisodeJob], workers: int, timeout_s: float | None
     try:
         futures = {pool.schedule(play_job, args=(job,), timeout=timeout_s): job for job in jobs}
         for future in as_completed(futures):
-            job = futures.pop(future)  # a finished future holds its result: let both go
+            job = futures.pop(future)  # type: ignore[call-overload]  # let both go
             try:
                 yield future.result()
             except TimeoutError:

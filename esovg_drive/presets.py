@@ -258,7 +258,7 @@ def _expand(text: str) -> Path:
 
 
 def _is_path(text: str, base_dir: Path) -> bool:
-    separators = {"/", os.sep, os.altsep} - {None}
+    separators = {sep for sep in ("/", os.sep, os.altsep) if sep}
     return (
         text.endswith(".toml")
         or any(sep in text for sep in separators)

@@ -154,7 +154,7 @@ def same_trajectories(a: Run, b: Run) -> tuple[int, int, bool]:
 
     def poses(run: Run) -> dict[tuple[int, int], tuple[str, ...]]:
         seed_of = {row["episode"]: int(row["seed"]) for row in run.episodes}
-        out = {}
+        out: dict[tuple[int, int], tuple[str, ...]] = {}
         with (run.path / "steps.csv").open(newline="", encoding="utf-8") as f:
             for row in csv.DictReader(f):
                 if row["episode"] in seed_of:

@@ -853,10 +853,10 @@ def _plots(
             for c in cs:
                 env_line[c.vehicles or 0].append(by[c.name]["env_step_p50_ms"])
         if env_line:
-            xs = sorted(env_line)
+            counts = sorted(env_line)
             ax.plot(
-                xs,
-                [statistics.mean(env_line[x]) for x in xs],
+                counts,
+                [statistics.mean(env_line[x]) for x in counts],
                 ":",
                 color="grey",
                 label="env.step p50",

@@ -296,10 +296,10 @@ def markdown_tables(rows: Sequence[dict[str, Any]], settings: StaticSettings) ->
     out.append("|---" * (len(rhos) + 3) + "|")
     for n in sizes:
         cells = []
-        for k, r in enumerate(rhos):
+        for k, rho in enumerate(rhos):
             paper = PAPER_TABLE2.get(n)
             ref = f" ({paper[k] * 1e3:.1f})" if paper and k < 3 else ""
-            cells.append(_fmt_s(t.get((n, "esovg", r))) + ref)
+            cells.append(_fmt_s(t.get((n, "esovg", rho))) + ref)
         cons = " / ".join(f"{considered.get((n, 'esovg', r), float('nan')):g}" for r in rhos)
         wid = " / ".join(f"{statistics.mean(widen[(n, r)]):.1f}" for r in rhos if widen[(n, r)])
         out.append(f"| {n} | " + " | ".join(cells) + f" | {cons} of {n} | {wid} |")
@@ -315,8 +315,8 @@ def markdown_tables(rows: Sequence[dict[str, Any]], settings: StaticSettings) ->
     for n in sizes:
         vg_t, es_t = t.get((n, "vg", "")), t.get((n, "esovg", r0))
         rate = 100.0 * (1.0 - es_t / vg_t) if vg_t and es_t is not None else float("nan")
-        paper = PAPER_TABLE3.get(n)
-        paper_rate = f"{100.0 * (1.0 - paper[1] / paper[0]):.1f}" if paper else "-"
+        paper3 = PAPER_TABLE3.get(n)
+        paper_rate = f"{100.0 * (1.0 - paper3[1] / paper3[0]):.1f}" if paper3 else "-"
         out.append(
             f"| {n} | {_fmt_s(vg_t)} | {length.get((n, 'vg', ''), float('nan')):.4f} | "
             f"{_fmt_s(es_t)} | {length.get((n, 'esovg', r0), float('nan')):.4f} | {rate:.1f} | "
@@ -482,8 +482,8 @@ def _plots(rows: Sequence[dict[str, Any]], settings: StaticSettings, out: Path) 
         ("esovg-add", r0, "ESOVG (add colliding)"),
     ]
     series += [(p, "", p) for p in settings.peers]
-    for m, r, label in series:
-        ys = [t.get((n, m, r), math.nan) * 1e3 for n in sizes]
+    for m, rho, label in series:
+        ys = [t.get((n, m, rho), math.nan) * 1e3 for n in sizes]
         if not all(math.isnan(y) for y in ys):
             ax.plot(sizes, ys, "o-", label=label)
     ax.set_yscale("log")

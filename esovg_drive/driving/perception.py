@@ -8,6 +8,7 @@ the ego that snaps to a grid, so that one clipped region serves many steps.
 from __future__ import annotations
 
 from dataclasses import dataclass
+from typing import TypeAlias
 
 import numpy as np
 import shapely
@@ -18,7 +19,7 @@ from esovg_drive.driving.settings import PerceptionSettings
 from esovg_drive.driving.world import PlanningScene
 from esovg_drive.geometry import FloatArray, IntArray
 
-Region = Polygon | MultiPolygon
+Region: TypeAlias = Polygon | MultiPolygon
 
 
 @dataclass(frozen=True)

@@ -259,9 +259,9 @@ class _ReplanningMixin:
         if cached is None or cached[0] != key:  # asked several times per step
             index = route_lane_index(
                 self.road.network,
-                key[3],  # type: ignore[arg-type]
+                tuple(ego.lane_index),
                 np.asarray(ego.position, dtype=float),
-                key[2],
+                float(ego.heading),
                 route,
             )
             self._ego_lane = cached = (key, index)

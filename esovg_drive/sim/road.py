@@ -75,7 +75,7 @@ def drivable_area(
     """
     graph = network.graph
     ends = {to for _from, tos in graph.items() for to in tos}
-    polygons = []
+    polygons: list[Polygon] = []
     for _from, tos in graph.items():
         for _to, lanes in tos.items():
             before = junction_m if _from in ends else 0.0
@@ -310,7 +310,9 @@ def lane_branches(
     if not (-LANE_ENTRY_M <= s0 <= lane.length and abs(r) <= lane.width_at(max(s0, 0.0))):
         return []
     out: list[FloatArray] = []
-    stack = [(index, max(s0, 0.0), float(distance_m), [])]
+    stack: list[tuple[LaneIndex, float, float, list[FloatArray]]] = [
+        (index, max(s0, 0.0), float(distance_m), [])
+    ]
     while stack and len(out) < max_branches:
         (_from, _to, _id), s, left, points = stack.pop()
         lane = network.get_lane((_from, _to, _id))
