@@ -1651,3 +1651,38 @@ def test_the_settings_reference_in_the_docs_is_the_settings() -> None:
     for stage, cls in STAGES.items():
         for item in fields(cls):
             assert f"`{stage}.{item.name}`" in table
+
+
+def _expected_zone_gap(path: np.ndarray, other_at, size, margin: float, speed: float = 5.0):
+    """The arc of the last forecast sample before the ego's box on ``path`` meets the union
+    of the other's boxes over the whole forecast (its way), shapely's boxes."""
+    times = np.arange(1, 13) * 0.25
+    way = shapely.union_all(
+        [_box_polygon(*other_at(t), (size[0] + margin) / 2, (size[1] + margin) / 2) for t in times]
+    )
+    line = LineString(path)
+    for i, t in enumerate(times):
+        p = line.interpolate(speed * t)
+        q = line.interpolate(speed * t - 1e-6)
+        heading = math.atan2(p.y - q.y, p.x - q.x)
+        ego = _box_polygon(
+            p.x, p.y, heading, (EGO_LENGTH_M + margin) / 2, (EGO_WIDTH_M + margin) / 2
+        )
+        if ego.intersection(way).area > 1e-9:
+            return speed * (t - 0.25) if i > 0 else 0.0
+    return math.inf
+
+
+def test_the_ego_stops_before_the_way_of_crossing_traffic_not_where_it_would_be_hit() -> None:
+    # A slow car (3 m/s) crossing at x = 15 from 12.5 m south reaches the ego's lane at
+    # about 3 s, when the ego (at 5 m/s assumed) would have its front across the car's way
+    # for half a second already: the stop is before that way, not where the two would meet.
+    car_at = lambda t: (15.0, -12.5 + 3.0 * t, math.pi / 2)  # noqa: E731
+    world = FakeWorld(
+        ego=(0.0, 0.0, 0.0, 0.0), others=[(15.0, -12.5, math.pi / 2, *CAR, 3.0)], ways=(CROSSING,)
+    )
+    blocking = _yield(world, STRAIGHT)
+    meet = _expected_yield_gap(STRAIGHT, car_at, CAR, 0.6)
+    zone = _expected_zone_gap(STRAIGHT, car_at, CAR, 0.6)
+    assert math.isfinite(meet) and zone < meet  # the case this test is about
+    assert blocking.gap_m == pytest.approx(zone)

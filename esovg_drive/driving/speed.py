@@ -12,6 +12,7 @@ import math
 from dataclasses import dataclass
 
 import numpy as np
+from numpy.typing import NDArray
 
 from esovg_drive.control import SpeedParams, curve_speed_limit, idm_acceleration
 from esovg_drive.convex import HalfPlanes, contains, first_contact
@@ -119,13 +120,15 @@ def yield_point(
     settings: SpeedSettings,
     prediction: PredictionSettings,
 ) -> Blocking:
-    """The first point of ``path`` where the ego would overlap traffic to yield to (see
-    :func:`_to_yield_to`), as a standing obstacle. The ego goes along the path at its speed,
-    but at least ``yield_min_speed_mps``; the others along every branch of their lanes
+    """Where the ego must stop for traffic to yield to (see :func:`_to_yield_to`), as a
+    standing obstacle on ``path``. The ego goes along the path at its speed, but at least
+    ``yield_min_speed_mps``; the others along every branch of their lanes
     (:func:`~esovg_drive.driving.prediction.along_lanes`); both boxes grow by ``margin_m``.
-    A crossing conflict the ego can no longer stop before (at its hardest braking) is
-    passed rather than yielded to; a vehicle beside is always yielded to, since braking
-    lets it by."""
+    For crossing traffic that the ego would meet, the stop is before the conflict zone:
+    the first point of the path whose box meets that vehicle's way at any instant (not
+    where the two would meet, which lies inside the zone, in the circulating lane); a
+    moving ego that can no longer stop before it (at its hardest braking) goes on. For a
+    vehicle beside, the stop is where the two would meet: braking lets it by."""
     speed = float(percept.ego.speed[0])
     chosen, beside = _to_yield_to(percept, settings)
     if len(chosen) == 0 or len(path) < 2:
@@ -147,17 +150,29 @@ def yield_point(
         return Blocking()
     stopping = max(speed, 0.0) ** 2 / (2.0 * settings.max_decel_mps2)
     gap = math.inf
-    for is_beside in (False, True):
-        rows = overlap[beside[owner] == is_beside]
-        hit = np.flatnonzero(rows.any(axis=0)) if len(rows) else rows
-        if len(hit) == 0:
-            continue
-        first = int(hit[0])
-        here = float(arc[first - 1]) if first > 0 else 0.0  # the last sample still clear
-        if not is_beside and speed > settings.moving_speed_mps and here < stopping:
-            continue  # too late to stop before it: go on
-        gap = min(gap, here)
+    crossing = np.flatnonzero(overlap.any(axis=1) & ~beside[owner])
+    if len(crossing):
+        # Stop before the conflict zone: the first sample of the ego's path where its box
+        # meets the way of a vehicle it would meet (at any of that vehicle's instants).
+        zone = boxes_overlap(
+            ego_pose[0][None, :, None], ego_pose[1][None, :, None], ego_size,
+            poses[crossing][:, None, :, :2], poses[crossing][:, None, :, 2],
+            other_size[owner[crossing]][:, None, None, :],
+        ).any(axis=(0, 2))  # fmt: skip
+        here = _last_clear(arc, zone)
+        if speed <= settings.moving_speed_mps or here >= stopping:
+            gap = here  # (one that can no longer stop before the zone goes on)
+    rows = overlap[beside[owner]]
+    if rows.any():
+        gap = min(gap, _last_clear(arc, rows.any(axis=0)))
     return Blocking() if math.isinf(gap) else Blocking(gap, max(speed, 0.0))
+
+
+def _last_clear(arc: FloatArray, hit: NDArray[np.bool_]) -> float:
+    """The distance along the path of the last sample before the first hit (0 when the
+    first sample hits already)."""
+    first = int(np.argmax(hit))
+    return float(arc[first - 1]) if first > 0 else 0.0
 
 
 def desired_speed(
