@@ -49,20 +49,12 @@ _TOML_KEYS = {"agent_class": "class"}
 class PresetError(ValueError):
     """A preset that cannot be found, read or accepted; the message names the file and key.
 
-    Example: ``"agents/esovg.toml: planner.rho_deg: must lie in (0, 90), got 95"``.
+    Example: ``"agents/esovg.toml: planning.rho_deg: must lie in (0, 90), got 95"``.
     """
 
 
-class _FieldError(PresetError):
-    """A bad dataclass field: ``key`` is the field, ``reason`` what is wrong with it."""
-
-    def __init__(self, key: str, reason: str) -> None:
-        super().__init__(f"{key}: {reason}")
-        self.key = key
-        self.reason = reason
-
-    def __reduce__(self) -> tuple[Any, ...]:
-        return (type(self), (self.key, self.reason))
+class _FieldError(SettingError, PresetError):
+    """A bad field of a preset dataclass: ``key`` is the field, ``reason`` what is wrong."""
 
 
 # ---------------------------------------------------------------------------------------------

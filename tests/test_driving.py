@@ -1268,6 +1268,14 @@ def test_the_leader_closing_speed_is_taken_along_the_path_where_it_is_met() -> N
         assert blocking.closing_mps == pytest.approx(expected, abs=0.6)
 
 
+def _ego_box_on(line: LineString, arc: float, margin: float) -> Polygon:
+    """The ego's box (grown by ``margin``) at ``arc`` along ``line``, heading along it."""
+    p = line.interpolate(min(arc, line.length))
+    q = line.interpolate(min(arc, line.length) - 1e-6)
+    heading = math.atan2(p.y - q.y, p.x - q.x)
+    return _box_polygon(p.x, p.y, heading, (EGO_LENGTH_M + margin) / 2, (EGO_WIDTH_M + margin) / 2)
+
+
 def _expected_yield_gap(
     path: np.ndarray, other_at, size: tuple[float, float], margin: float, speed: float = 5.0
 ) -> float:
@@ -1276,13 +1284,7 @@ def _expected_yield_gap(
     shapely's boxes, the forecast instants 0.25, 0.5, ..., 3 s."""
     line = LineString(path)
     for i, t in enumerate(np.arange(1, 13) * 0.25):
-        arc = speed * t
-        p = line.interpolate(min(arc, line.length))
-        q = line.interpolate(min(arc, line.length) - 1e-6)
-        heading = math.atan2(p.y - q.y, p.x - q.x)
-        ego = _box_polygon(
-            p.x, p.y, heading, (EGO_LENGTH_M + margin) / 2, (EGO_WIDTH_M + margin) / 2
-        )
+        ego = _ego_box_on(line, speed * t, margin)
         other = _box_polygon(*other_at(t), (size[0] + margin) / 2, (size[1] + margin) / 2)
         if ego.intersection(other).area > 1e-9:
             return speed * (t - 0.25) if i > 0 else 0.0
@@ -1662,12 +1664,7 @@ def _expected_zone_gap(path: np.ndarray, other_at, size, margin: float, speed: f
     )
     line = LineString(path)
     for i, t in enumerate(times):
-        p = line.interpolate(speed * t)
-        q = line.interpolate(speed * t - 1e-6)
-        heading = math.atan2(p.y - q.y, p.x - q.x)
-        ego = _box_polygon(
-            p.x, p.y, heading, (EGO_LENGTH_M + margin) / 2, (EGO_WIDTH_M + margin) / 2
-        )
+        ego = _ego_box_on(line, speed * t, margin)
         if ego.intersection(way).area > 1e-9:
             return speed * (t - 0.25) if i > 0 else 0.0
     return math.inf
