@@ -3,7 +3,7 @@
 Every configuration is one call of :func:`esovg_drive.runner.run` on the same seeds: an env
 variant (the ``highway`` preset at each traffic density via ``vehicles_count``, and the other
 env presets at their defaults) times a planner (ESOVG at each opening angle, and the full
-visibility graph) times a target horizon (``PlannerSettings.horizon_m``). Each run writes its
+visibility graph) times a target horizon (``TargetSettings.horizon_m``). Each run writes its
 own ``episodes.csv``/``steps.csv``/``run.json`` under ``out/runs/<config>/``; this module
 reduces the step logs to latency percentiles and the phase split, and checks that ESOVG and
 VG, both exact planners, drive the same trajectory on the same seed.
