@@ -34,6 +34,7 @@ class Blocking:
 
 
 def idm_params(settings: SpeedSettings, target_speed_mps: float | None = None) -> SpeedParams:
+    """The IDM parameters of ``settings``, with another desired speed when given."""
     return SpeedParams(
         target_speed_mps=settings.target_speed_mps
         if target_speed_mps is None
@@ -170,7 +171,9 @@ def yield_point(
 
 def _last_clear(arc: FloatArray, hit: NDArray[np.bool_]) -> float:
     """The distance along the path of the last sample before the first hit (0 when the
-    first sample hits already)."""
+    first sample hits already, ``inf`` when none does)."""
+    if not hit.any():
+        return math.inf
     first = int(np.argmax(hit))
     return float(arc[first - 1]) if first > 0 else 0.0
 
@@ -204,4 +207,5 @@ def acceleration(
 
 
 def nearer(a: Blocking, b: Blocking) -> Blocking:
+    """The one of two obstacles on the path that is nearer (the first on ties)."""
     return b if b.gap_m < a.gap_m else a

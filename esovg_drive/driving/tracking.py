@@ -18,6 +18,7 @@ from esovg_drive.geometry import FloatArray
 
 
 def pursuit_params(settings: TrackingSettings) -> PurePursuitParams:
+    """The pure-pursuit parameters of ``settings``."""
     return PurePursuitParams(
         wheelbase_m=settings.wheelbase_m,
         lookahead_gain_s=settings.lookahead_gain_s,
@@ -26,6 +27,7 @@ def pursuit_params(settings: TrackingSettings) -> PurePursuitParams:
 
 
 def _fixed(params: PurePursuitParams, reach_m: float) -> PurePursuitParams:
+    """``params`` with a look-ahead of ``reach_m`` whatever the speed."""
     return dataclasses.replace(params, lookahead_gain_s=0.0, lookahead_min_m=reach_m)
 
 

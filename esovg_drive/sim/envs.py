@@ -235,12 +235,13 @@ class _ReplanningMixin:
         return lane_branches(self.road.network, position, heading_rad, distance_m)
 
     def control_limits(self) -> ControlLimits:
-        """One simulation step and the continuous action's ranges (m/s^2, rad)."""
+        """How long one action lasts (one policy step) and the continuous action's ranges
+        (m/s^2, rad)."""
         action_type = self.action_type  # type: ignore[attr-defined]
         acc = tuple(getattr(action_type, "acceleration_range", (-5.0, 5.0)))
         steer = tuple(getattr(action_type, "steering_range", (-np.pi / 4, np.pi / 4)))
         return ControlLimits(
-            step_s=1.0 / float(self.config["simulation_frequency"]),
+            step_s=1.0 / float(self.config["policy_frequency"]),
             accel_range=(float(acc[0]), float(acc[1])),
             steering_range=(float(steer[0]), float(steer[1])),
         )

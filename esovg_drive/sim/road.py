@@ -299,9 +299,10 @@ def lane_branches(
     The lane is the network's nearest in position and heading; the pose must lie within a
     lane width of its centre line (from ``LANE_ENTRY_M`` before its start to its end),
     otherwise no lane holds it and the list is empty. Each branch starts abreast of
-    ``position`` and follows one successor road at every fork (keeping the lane id where
-    the road has it, its last lane otherwise), up to ``max_branches`` branches; a branch
-    that reaches a dead end stops there.
+    ``position`` (at the lane's start for a pose before it) and follows one successor road
+    at every fork (keeping the lane id where the road has it, its last lane otherwise);
+    past ``max_branches`` branches the others are left out; a branch that reaches a dead
+    end stops there.
     """
     point = np.asarray(position, dtype=float)
     index = network.get_closest_lane_index(point, heading)
