@@ -111,6 +111,8 @@ def latency_row(run: Run) -> str:
     workers = run.record.get("settings", {}).get("workers", "?")
     p50, p99 = run.column("plan_p50_ms"), run.column("plan_p99_ms")
     env = run.column("env_step_p50_ms")
+    if not len(env):
+        return f"| {run.env} | {run.agent} | {workers} | - | - | - | - |"
     ratio = float(np.nanmedian(p99 / env)) if len(env) else math.nan
     return (
         f"| {run.env} | {run.agent} | {workers} | {float(np.nanmedian(p50)):.2f} "
