@@ -1502,6 +1502,10 @@ def test_on_an_open_road_the_agent_drives_straight_to_its_lane_target() -> None:
     assert action[1] == 0.0  # no steering
     # IDM on a free road at 10 of 25 m/s: 3 (1 - 0.4^4) m/s^2, of the range (-5, 5).
     assert action[0] == pytest.approx(_normalised(3.0 * (1.0 - 0.4**4)), abs=1e-6)
+    assert report.slowed_for == ""
+    assert report.gap_m == math.inf
+    assert report.desired_speed_mps == SpeedSettings().target_speed_mps
+    assert report.accel_mps2 == pytest.approx(3.0 * (1.0 - 0.4**4))
 
 
 def test_a_stalled_car_ahead_is_planned_around_in_another_lane() -> None:
@@ -1542,6 +1546,9 @@ def test_with_every_lane_blocked_the_agent_reports_no_path_and_brakes() -> None:
     assert report.target is None
     assert action[0] <= _normalised(-SpeedSettings().no_path_decel_mps2) + 1e-6
     assert action[0] == -1.0  # the car 2 m ahead at 10 m/s: the hardest braking
+    assert report.slowed_for == "leader"
+    assert 0.0 <= report.gap_m <= 2.0  # bumper to bumper, less the margins
+    assert report.accel_mps2 == -SpeedSettings().max_decel_mps2
     assert abs(float(action[1])) < 1e-6  # keeping the lane
     # Also with nothing in the way but no target (a horizon past the road's end): braking.
     far = PlanningAgent(AgentSettings(targets=TargetSettings(min_horizon_m=1.0)))

@@ -7,10 +7,11 @@ replans with ESOVG (or the full VG) every step and follows the path with pure pu
 
 from __future__ import annotations
 
+import dataclasses
 import math
 import time
 from dataclasses import dataclass, field
-from typing import Any
+from typing import Any, NamedTuple
 
 import numpy as np
 from shapely.geometry import MultiPolygon, Polygon
@@ -61,6 +62,24 @@ class StepReport:
     target: np.ndarray | None = field(default=None, repr=False)
     start: np.ndarray | None = field(default=None, repr=False)
     """Where the plan started (the ego's centre, or just outside what covers it)."""
+    slowed_for: str = ""
+    """What the speed stage kept its gap to: ``leader`` (the first obstacle on the path),
+    ``yield`` (where the ego stops for traffic), or empty (nothing in the way)."""
+    gap_m: float = math.inf
+    """The gap along the path to it (m)."""
+    desired_speed_mps: float = math.nan
+    """The desired speed after the curve limits."""
+    accel_mps2: float = math.nan
+    """The acceleration commanded (after the no-reverse guard)."""
+
+
+class _Speed(NamedTuple):
+    """What the speed stage decided, for the report."""
+
+    slowed_for: str
+    gap_m: float
+    desired_speed_mps: float
+    accel_mps2: float
 
 
 def _normalise(value: float, lo: float, hi: float) -> float:
@@ -115,11 +134,12 @@ class PlanningAgent:
         choice = choose_path(world, start, percept.region, s.targets, s.planning)
         t2 = time.perf_counter()
         limits = world.control_limits()
-        path, command, accel = self._control(world, percept, obstacles, start, choice, limits)
-        accel = no_reverse(accel, float(percept.ego.speed[0]), limits.step_s)
+        path, command, speed = self._control(world, percept, obstacles, start, choice, limits)
+        accel = no_reverse(speed.accel_mps2, float(percept.ego.speed[0]), limits.step_s)
         action = action_of(accel, command.steering_rad, limits)
         t3 = time.perf_counter()
-        self.last = _report(choice, start, percept, path, command, (t0, t1, t2, t3))
+        report = _report(choice, start, percept, path, command, (t0, t1, t2, t3))
+        self.last = dataclasses.replace(report, **speed._replace(accel_mps2=accel)._asdict())
         return action
 
     def _control(
@@ -130,7 +150,7 @@ class PlanningAgent:
         start: Start,
         choice: PlanChoice,
         limits: ControlLimits,
-    ) -> tuple[FloatArray, SteeringCommand, float]:
+    ) -> tuple[FloatArray, SteeringCommand, _Speed]:
         """Tracking and speed on the chosen path; with none, keep the lane and brake. The
         leader is looked for among all ``obstacles``, those dropped at the start too. The
         steering is held to the lateral limit at the fastest speed the step can reach."""
@@ -157,12 +177,12 @@ class PlanningAgent:
         )
         desired = min(desired, max(curve_mps, s.speed.min_curve_speed_mps))
         extend = s.perception.window_margin_m
-        blocking = nearer(
-            leader(path, obstacles.present, percept.nearby, speed, extend),
-            yield_point(world, percept, path, margin, s.speed, s.prediction),
-        )
+        ahead = leader(path, obstacles.present, percept.nearby, speed, extend)
+        stop = yield_point(world, percept, path, margin, s.speed, s.prediction)
+        blocking = nearer(ahead, stop)
         accel = acceleration(speed, blocking, desired, s.speed, choice.best is not None)
-        return path, command, accel
+        kind = "" if math.isinf(blocking.gap_m) else ("leader" if blocking is ahead else "yield")
+        return path, command, _Speed(kind, blocking.gap_m, desired, accel)
 
 
 def _report(

@@ -45,6 +45,9 @@ the road). The goals, by the ego's centre (config):
 
 Truncated after ``duration`` seconds (highway 40 s, merge 20 s, roundabout 20 s; config).
 ``other_vehicles = False`` (config) removes every other vehicle after reset: the ego alone.
+``info["traffic_crashed"]`` counts the other vehicles that have crashed so far (into each
+other, mostly: highway-env's traffic does on the roundabout), for judging episodes whose
+route such a pile blocks; the agent reads no ``info``.
 
 Version History
 ---------------
@@ -315,6 +318,11 @@ class _ReplanningMixin:
         info["offroad"] = self.ego_offroad()
         info["success"] = (
             self.goal_reached() and not bool(self.vehicle.crashed) and not info["offroad"]
+        )
+        # For evaluation only (the agent never reads info): other vehicles that have crashed
+        # (into each other; one the ego hit counts too) and stand where they did.
+        info["traffic_crashed"] = sum(
+            bool(v.crashed) for v in self.road.vehicles if v is not self.vehicle
         )
         return info
 
