@@ -23,7 +23,7 @@ import multiprocessing
 import signal
 import threading
 import traceback
-from collections.abc import Iterator, Sequence
+from collections.abc import Callable, Iterator, Sequence
 from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
@@ -91,6 +91,8 @@ class EpisodeWorker:
         self.agent_preset = agent_preset
         self.observer = observer
         self.render_mode = observer.render_mode if observer is not None else None
+        self.on_step: Callable[[int, int], None] | None = None
+        """Called with ``(episode, step)`` after each step (the progress bar), or None."""
         self._env: Any = None
         self._agent: Any = None
 
@@ -126,7 +128,9 @@ class EpisodeWorker:
             if self._agent is None:
                 self._agent = make_agent(self.agent_preset)
             watcher = self.observer(out, episode) if self.observer is not None else None
-            return run_episode(self._env, self._agent, episode, seed, max_steps, watcher)
+            return run_episode(
+                self._env, self._agent, episode, seed, max_steps, watcher, on_step=self.on_step
+            )
         except EpisodeTimeout:
             raise
         except Exception as exc:  # an episode that raises is recorded; the run goes on
@@ -148,15 +152,29 @@ class EpisodeWorker:
 # Worker-process side: one EpisodeWorker per process, kept between tasks.
 
 _worker: EpisodeWorker | None = None
+_step_counts: Any = None
+"""The parent's shared array of steps played per episode (its progress bar), or None."""
 
 
-def prepare_worker(env_preset: EnvPreset, agent_preset: AgentPreset, observer: Any) -> None:
+def _count_step(episode: int, step: int) -> None:
+    """Note in :data:`_step_counts` that ``episode`` has played ``step + 1`` steps."""
+    if _step_counts is not None and 0 <= episode < len(_step_counts):
+        _step_counts[episode] = step + 1
+
+
+def prepare_worker(
+    env_preset: EnvPreset, agent_preset: AgentPreset, observer: Any, step_counts: Any = None
+) -> None:
     """Pool initializer: build this process's env and agent before its first episode, so
     that the episode time limit does not count them. Never raises (pebble would restart
-    the worker forever): a failure is recorded by the first episode."""
-    global _worker
+    the worker forever): a failure is recorded by the first episode. ``step_counts``: a
+    shared array (``multiprocessing.RawArray``) the worker writes each episode's steps
+    played into, for the parent's progress bar, or None."""
+    global _worker, _step_counts
+    _step_counts = step_counts
     with contextlib.suppress(Exception):
         _worker = EpisodeWorker(env_preset, agent_preset, observer)
+        _worker.on_step = _count_step if step_counts is not None else None
         _worker.prepare()
 
 
@@ -166,6 +184,7 @@ def _worker_for(job: EpisodeJob) -> EpisodeWorker:
         if _worker is not None:
             _worker.close()
         _worker = EpisodeWorker(job.env_preset, job.agent_preset, job.observer)
+        _worker.on_step = _count_step if _step_counts is not None else None
     _worker.observer = job.observer
     return _worker
 
@@ -226,8 +245,12 @@ def _exit_reason(exitcode: int | None) -> str:
     return f"exit code {exitcode}"
 
 
-def play_local(jobs: Sequence[EpisodeJob], workers: int, timeout_s: float | None) -> Iterator[Any]:
-    """Play ``jobs`` on a pebble pool of ``workers`` processes, yielding results as they end."""
+def play_local(
+    jobs: Sequence[EpisodeJob], workers: int, timeout_s: float | None, step_counts: Any = None
+) -> Iterator[Any]:
+    """Play ``jobs`` on a pebble pool of ``workers`` processes, yielding results as they end;
+    the workers write the steps each episode has played into ``step_counts`` (a shared
+    array indexed by episode, see :func:`prepare_worker`) when it is given."""
     from concurrent.futures import as_completed
 
     from pebble import ProcessExpired, ProcessPool
@@ -237,7 +260,7 @@ def play_local(jobs: Sequence[EpisodeJob], workers: int, timeout_s: float | None
         max_workers=workers,
         context=start_context(),
         initializer=prepare_worker,
-        initargs=(first.env_preset, first.agent_preset, first.observer),
+        initargs=(first.env_preset, first.agent_preset, first.observer, step_counts),
     )
     try:
         futures = {pool.schedule(play_job, args=(job,), timeout=timeout_s): job for job in jobs}

@@ -1,12 +1,108 @@
-"""The ``esovg-drive`` command line."""
+"""The ``esovg-drive`` command line.
+
+Errors are one line on stderr and exit status 2, naming the argument or the preset key;
+nothing is written then. An ``--out`` that holds the results of an earlier run is not
+written over unless ``--overwrite`` is given (``run`` also takes ``--resume``).
+"""
 
 from __future__ import annotations
 
 import argparse
 import sys
-from collections.abc import Sequence
+from collections.abc import Callable, Sequence
 from pathlib import Path
-from typing import Any
+from typing import Any, NoReturn
+
+#: What each benchmark leaves in its ``--out`` (globs relative to it): earlier results.
+STATIC_RESULTS = ("static.csv", "static.md", "static_header.json", "fig4_*.png", "fig5_*.png")
+SIM_RESULTS = (
+    "sim.csv", "sim_summary.csv", "sim_pairs.csv", "sim.md", "sim_header.json",
+    "latency_vs_vehicles.png", "latency_cdf.png", "considered_vs_total.png",
+    "runs/*/episodes.csv", "runs/*/steps.csv", "runs/*/run.json",
+)  # fmt: skip
+SOAK_RESULTS = (
+    "soak.csv", "soak.json", "soak.png", "run/episodes.csv", "run/steps.csv", "run/run.json",
+)  # fmt: skip
+
+
+class _HelpFormatter(argparse.ArgumentDefaultsHelpFormatter):
+    """Shows ``(default: X)`` after each option's help, unless the help already says its
+    default or there is none to show (None, a flag's False, an empty list)."""
+
+    def _get_help_string(self, action: argparse.Action) -> str | None:
+        text = action.help or ""
+        default = action.default
+        empty = isinstance(default, list | tuple) and not default
+        if "default" in text or default is None or default is False or empty:
+            return text
+        return super()._get_help_string(action)
+
+
+class _Parser(argparse.ArgumentParser):
+    """An ``ArgumentParser`` whose errors are one line (and the help shows the defaults)."""
+
+    def __init__(self, *args: Any, **kwargs: Any) -> None:
+        kwargs.setdefault("formatter_class", _HelpFormatter)
+        super().__init__(*args, **kwargs)
+
+    def error(self, message: str) -> NoReturn:
+        one_line = " ".join(message.split())
+        self.exit(2, f"{self.prog}: error: {one_line} (see {self.prog} --help)\n")
+
+
+def _fail(message: object) -> int:
+    """Print ``message`` as the one-line error of the command; return its exit status, 2."""
+    print(f"esovg-drive: error: {' '.join(str(message).split())}", file=sys.stderr)
+    return 2
+
+
+def _int_at_least(low: int) -> Callable[[str], int]:
+    """An argparse type: an integer of at least ``low``."""
+
+    def parse(text: str) -> int:
+        try:
+            value = int(text)
+        except ValueError:
+            raise argparse.ArgumentTypeError(f"expected an integer, got {text!r}") from None
+        if value < low:
+            raise argparse.ArgumentTypeError(f"must be at least {low}, got {value}")
+        return value
+
+    return parse
+
+
+def _output_error(out: Path, patterns: Sequence[str], overwrite: bool) -> str:
+    """Why a command may not write into ``out`` ('' when it may): ``out`` is a file, or it
+    holds earlier results (files matching ``patterns``) and ``overwrite`` is off."""
+    from esovg_drive.bench.records import (
+        OutputError,
+        check_output_dir,
+        earlier_results,
+        earlier_results_error,
+    )
+
+    try:
+        check_output_dir(out)
+    except OutputError as exc:
+        return str(exc)
+    found = earlier_results(out, patterns)
+    if found and not overwrite:
+        return str(earlier_results_error(out, found))
+    return ""
+
+
+def _clear_outputs(out: Path, patterns: Sequence[str]) -> None:
+    """``--overwrite``: delete the earlier results (files matching ``patterns``) in ``out``."""
+    from esovg_drive.bench.records import earlier_results, remove_files
+
+    remove_files(earlier_results(out, patterns))
+
+
+def _finish_record(header_path: Path, duration_s: float) -> None:
+    """Write the command's duration into the provenance of its header at ``header_path``."""
+    from esovg_drive.bench.records import record_duration
+
+    record_duration(header_path, duration_s)
 
 
 def _int_list(text: str) -> tuple[int, ...]:
@@ -26,8 +122,14 @@ def _float_list(text: str) -> tuple[float, ...]:
 
 
 def _add_output_args(p: argparse.ArgumentParser, default: Path) -> None:
-    """A benchmark's ``--out`` folder and ``--no-progress``."""
-    p.add_argument("--out", type=Path, default=default, help=f"output folder (default {default})")
+    """A benchmark's ``--out`` folder, ``--overwrite`` and ``--no-progress``."""
+    p.add_argument("--out", type=Path, default=default, help="output folder")
+    p.add_argument(
+        "--overwrite",
+        action="store_true",
+        help="replace the results of an earlier run in --out (without it, such a folder is "
+        "refused)",
+    )
     p.add_argument("--no-progress", action="store_true", help="hide the progress bar")
 
 
@@ -43,12 +145,14 @@ def _add_static_args(p: argparse.ArgumentParser) -> None:
         default=None,
         help="obstacle counts, comma-separated (default: the paper's 15..150)",
     )
-    p.add_argument("--seeds", type=int, default=None, help="scenes per size (default 5)")
+    p.add_argument(
+        "--seeds", type=int, default=None, help="scenes per size (default: 5; --quick: 2)"
+    )
     p.add_argument(
         "--rhos",
         type=_float_list,
         default=(20.0, 30.0, 40.0),
-        help="opening angles in degrees (default 20,30,40)",
+        help="opening angles in degrees (default: 20,30,40)",
     )
     p.add_argument("--rho-step", type=float, default=5.0, help="widening step in degrees")
     p.add_argument(
@@ -69,13 +173,13 @@ def _add_static_args(p: argparse.ArgumentParser) -> None:
 
 def _run_static(args: argparse.Namespace) -> int:
     from esovg_drive.bench.peers import available_peers
+    from esovg_drive.bench.records import command_clock
     from esovg_drive.bench.static import FULL_SIZES, QUICK_SIZES, StaticSettings, run_static
 
     sizes = args.sizes or (QUICK_SIZES if args.quick else FULL_SIZES)
     n_seeds = args.seeds if args.seeds is not None else (2 if args.quick else 5)
     if n_seeds < 1:
-        print("esovg-drive: --seeds must be at least 1", file=sys.stderr)
-        return 2
+        return _fail("--seeds must be at least 1")
     try:
         settings = StaticSettings(
             sizes=tuple(sizes),
@@ -87,15 +191,20 @@ def _run_static(args: argparse.Namespace) -> int:
             layout=args.layout,
         )
     except ValueError as exc:
-        print(f"esovg-drive: {exc}", file=sys.stderr)
-        return 2
+        return _fail(exc)
+    problem = _output_error(args.out, STATIC_RESULTS, args.overwrite)
+    if problem:
+        return _fail(problem)
+    _clear_outputs(args.out, STATIC_RESULTS)
     if not settings.peers and not args.no_peers:
         print(
             'note: no peers installed; `pip install "esovg-drive[bench]"` adds pyvisgraph '
             "and extremitypathfinder",
             file=sys.stderr,
         )
-    report = run_static(settings, args.out, progress=not args.no_progress)
+    with command_clock() as elapsed:
+        report = run_static(settings, args.out, progress=not args.no_progress)
+        _finish_record(report.header_path, elapsed())
     print(report.summary)
     print(
         f"wrote {report.csv_path}, {report.table_path}, {report.header_path}, "
@@ -113,7 +222,7 @@ def _add_recording_args(p: argparse.ArgumentParser) -> None:
         metavar="N",
         help="save N planning-step PNGs per episode into OUT/snapshots, at the middles of N "
         "equal parts of the episode's step limit (--max-steps, or the env's duration); an "
-        "episode that ends sooner also gets its last step (default 0)",
+        "episode that ends sooner also gets its last step",
     )
     p.add_argument(
         "--video",
@@ -121,7 +230,7 @@ def _add_recording_args(p: argparse.ArgumentParser) -> None:
         default=None,
         metavar="DIR",
         help="write one video per episode, DIR/episode_NNN.gif (or .mp4): the simulator's "
-        "frames with the plan drawn on",
+        "frames with the plan drawn on (default: no video)",
     )
     p.add_argument(
         "--video-format",
@@ -200,28 +309,19 @@ def _recording_summary(recording: Any, out: Path) -> str | None:
     return "wrote " + ", ".join(parts)
 
 
-def _positive_int(flag: str):
-    def parse(text: str) -> int:
-        try:
-            value = int(text)
-        except ValueError:
-            raise argparse.ArgumentTypeError(f"{flag}: expected an integer, got {text!r}") from None
-        if value < 1:
-            raise argparse.ArgumentTypeError(f"{flag}: must be at least 1, got {value}")
-        return value
-
-    return parse
+def _positive_int(flag: str) -> Callable[[str], int]:
+    """An argparse type: an integer of at least 1 (argparse names ``flag`` in its errors)."""
+    return _int_at_least(1)
 
 
 def _positive_seconds(text: str) -> float:
+    """An argparse type: a finite number of seconds > 0."""
     try:
         value = float(text)
     except ValueError:
-        raise argparse.ArgumentTypeError(
-            f"--episode-timeout: expected seconds, got {text!r}"
-        ) from None
+        raise argparse.ArgumentTypeError(f"expected seconds, got {text!r}") from None
     if not (value > 0 and value != float("inf")):
-        raise argparse.ArgumentTypeError(f"--episode-timeout: must be > 0 s, got {text!r}")
+        raise argparse.ArgumentTypeError(f"must be > 0 s, got {text!r}")
     return value
 
 
@@ -246,19 +346,28 @@ def _add_scale_args(p: argparse.ArgumentParser) -> None:
     p.add_argument(
         "--address",
         default=None,
-        help="with --backend ray: the Ray cluster to join (e.g. auto or ray://host:10001)",
+        help="with --backend ray: the Ray cluster to join (e.g. auto or ray://host:10001; "
+        "default: none, a local Ray instance)",
     )
-    p.add_argument(
+    again = p.add_mutually_exclusive_group()
+    again.add_argument(
         "--resume",
         action="store_true",
         help="continue the run in --out: keep its finished episodes and play the others",
+    )
+    again.add_argument(
+        "--overwrite",
+        action="store_true",
+        help="replace the earlier run in --out (its episodes.csv, steps.csv, run.json and "
+        "snapshots); without --resume or --overwrite such a folder is refused",
     )
     p.add_argument(
         "--episode-timeout",
         type=_positive_seconds,
         default=None,
         metavar="SECONDS",
-        help="wall-clock limit of one episode; an episode past it is recorded as failed",
+        help="wall-clock limit of one episode; an episode past it is recorded as failed "
+        "(default: no limit)",
     )
 
 
@@ -299,44 +408,61 @@ def _add_sim_parser(bench_sub: argparse._SubParsersAction) -> None:
         type=_int_list,
         default=None,
         help="vehicles_count values of the highway preset, comma-separated "
-        "(default 10,25,50,100,150)",
+        "(default: 10,25,50,100,150)",
     )
     p.add_argument(
         "--envs",
         type=_str_list,
         default=None,
         help="further env presets at their defaults, comma-separated, '' for none "
-        "(default merge,roundabout,highway-dense)",
+        "(default: merge,roundabout,highway-dense)",
     )
     p.add_argument(
         "--rhos",
         type=_float_list,
         default=None,
-        help="ESOVG opening angles in degrees (default 20,30,40; quick: 20)",
+        help="ESOVG opening angles in degrees (default: 20,30,40; quick: 20)",
     )
     p.add_argument("--no-vg", action="store_true", help="skip the full visibility graph baseline")
     p.add_argument(
         "--horizons",
         type=_float_list,
         default=None,
-        help="target horizons in metres (default 60,120: the preset's and a longer one)",
+        help="target horizons in metres (default: 60,120: the preset's and a longer one)",
     )
-    p.add_argument("--seeds", type=int, default=None, help="episodes per configuration (default 3)")
-    p.add_argument("--seed", type=int, default=0, help="seed of the first episode (default 0)")
     p.add_argument(
-        "--max-steps", type=int, default=None, help="steps per episode at most (default 150)"
+        "--seeds", type=int, default=None, help="episodes per configuration (default: 3)"
+    )
+    p.add_argument("--seed", type=_int_at_least(0), default=0, help="seed of the first episode")
+    p.add_argument(
+        "--max-steps",
+        type=_int_at_least(1),
+        default=None,
+        help="steps per episode at most (default: 150; quick: 30)",
     )
     p.add_argument(
         "--workers",
         type=_positive_int("--workers"),
         default=1,
-        help="worker processes (default 1: latencies are only comparable on an unloaded "
+        help="worker processes (default: 1: latencies are only comparable on an unloaded "
         "core; more workers finish sooner but measure under load)",
     )
     _add_output_args(p, Path("results/bench-sim"))
 
 
+def _load_note(workers: int) -> str | None:
+    """The note that latencies measured with ``workers`` processes at once are under load."""
+    if workers <= 1:
+        return None
+    return (
+        f"note: {workers} workers shared the cores: the latency columns (plan_*_ms, "
+        "env_step_*_ms) are measured under load, compare them only with --workers 1 on an "
+        "unloaded core"
+    )
+
+
 def _run_sim(args: argparse.Namespace) -> int:
+    from esovg_drive.bench.records import command_clock
     from esovg_drive.bench.sim import SimSettings, run_sim
 
     chosen = {
@@ -349,22 +475,27 @@ def _run_sim(args: argparse.Namespace) -> int:
     }
     overrides = {k: v for k, v in chosen.items() if v is not None}
     overrides.update(first_seed=args.seed, vg=not args.no_vg, workers=args.workers)
-    if args.workers != 1:
-        print(
-            f"note: {args.workers} workers share the cores: the latencies are measured under "
-            "load (the header records the worker count)",
-            file=sys.stderr,
-        )
     try:
         settings = SimSettings.quick(**overrides) if args.quick else SimSettings(**overrides)
     except ValueError as exc:
-        print(f"esovg-drive: {exc}", file=sys.stderr)
-        return 2
-    report = run_sim(settings, args.out, progress=not args.no_progress)
+        return _fail(exc)
+    problem = _output_error(args.out, SIM_RESULTS, args.overwrite)
+    if problem:
+        return _fail(problem)
+    _clear_outputs(args.out, SIM_RESULTS)
+    if min(settings.workers, settings.n_seeds) > 1:
+        print(
+            f"note: {settings.workers} workers share the cores: the latencies are measured "
+            "under load (the header records the worker count)",
+            file=sys.stderr,
+        )
+    with command_clock() as elapsed:
+        report = run_sim(settings, args.out, progress=not args.no_progress)
+        _finish_record(report.header_path, elapsed())
     print(report.summary)
     print(
-        f"wrote {report.csv_path}, {report.summary_path}, {report.table_path}, "
-        f"{report.header_path}, " + ", ".join(str(p) for p in report.plots)
+        f"wrote {report.csv_path}, {report.summary_path}, {report.pairs_path}, "
+        f"{report.table_path}, {report.header_path}, " + ", ".join(str(p) for p in report.plots)
     )
     return 0 if report.mismatches == 0 and report.failed == 0 else 1
 
@@ -372,11 +503,17 @@ def _run_sim(args: argparse.Namespace) -> int:
 def _run_bench_all(args: argparse.Namespace) -> int:
     """``esovg-drive bench``: static then sim, quick unless ``--full``, into ``--out``."""
     size = [] if args.full else ["--quick"]
-    progress = ["--no-progress"] if args.no_progress else []
+    flags = (["--no-progress"] if args.no_progress else []) + (
+        ["--overwrite"] if args.overwrite else []
+    )
+    for name, patterns in (("static", STATIC_RESULTS), ("sim", SIM_RESULTS)):
+        problem = _output_error(args.out / name, patterns, args.overwrite)
+        if problem:  # refused before either benchmark starts
+            return _fail(problem)
     codes = []
     for name in ("static", "sim"):
         sub = build_parser().parse_args(
-            ["bench", name, *size, "--out", str(args.out / name), *progress]
+            ["bench", name, *size, "--out", str(args.out / name), *flags]
         )
         print(f"== esovg-drive bench {name} {' '.join(size)} -> {args.out / name}", flush=True)
         codes.append(_run_static(sub) if name == "static" else _run_sim(sub))
@@ -384,42 +521,25 @@ def _run_bench_all(args: argparse.Namespace) -> int:
 
 
 def _run_episodes(args: argparse.Namespace) -> int:
+    """``esovg-drive run``: check everything, play the episodes, print the summary."""
     from esovg_drive.backends import BackendError
+    from esovg_drive.bench.records import OutputError
     from esovg_drive.presets import PresetError, load_agent_preset, load_env_preset
-    from esovg_drive.runner import ResumeError, run
+    from esovg_drive.runner import BuildError, ResumeError, run
 
     try:
         env_preset = load_env_preset(args.env)
         agent_preset = load_agent_preset(args.agent)
     except PresetError as exc:
-        print(f"esovg-drive: {exc}", file=sys.stderr)
-        return 2
-    if args.episodes < 1:
-        print("esovg-drive: --episodes must be at least 1", file=sys.stderr)
-        return 2
-    if args.max_steps is not None and args.max_steps < 1:
-        print("esovg-drive: --max-steps must be at least 1", file=sys.stderr)
-        return 2
+        return _fail(exc)
     scale = _scale_kwargs(args)
     if isinstance(scale, str):
-        print(f"esovg-drive: {scale}", file=sys.stderr)
-        return 2
-    if scale["workers"] != 1 or scale["backend"] == "ray":
-        print(
-            f"note: {scale['workers']} workers share the cores: the latency columns "
-            "(plan_*_ms, env_step_*_ms) are measured under load, compare them only "
-            "with --workers 1 on an unloaded core",
-            file=sys.stderr,
-        )
+        return _fail(scale)
     out = args.out or Path("results") / f"{env_preset.name}-{agent_preset.name}"
     try:
         recording = _recording_from_args(args, args.max_steps or env_preset.max_steps)
     except ValueError as exc:
-        print(f"esovg-drive: {exc}", file=sys.stderr)
-        return 2
-    note = _recording_note(recording, agent_preset)
-    if note:
-        print(note, file=sys.stderr)
+        return _fail(exc)
     try:
         summary = run(
             env_preset,
@@ -430,26 +550,48 @@ def _run_episodes(args: argparse.Namespace) -> int:
             progress=not args.no_progress,
             max_steps=args.max_steps,
             observer=recording,
+            exist_ok=args.overwrite,
             **scale,  # type: ignore[arg-type]
         )
-    except (BackendError, ResumeError) as exc:
-        print(f"esovg-drive: {exc}", file=sys.stderr)
-        return 2
+    except (BackendError, ResumeError, OutputError, PresetError, BuildError) as exc:
+        return _fail(exc)
+    _print_run(args, (env_preset, agent_preset), summary, out, recording)
+    return 0 if summary.failed == 0 else 1
+
+
+def _plural(n: int, word: str, many: str | None = None) -> str:
+    """``"1 episode"``, ``"2 episodes"`` (``many``: the plural when not ``word + "s"``)."""
+    return f"{n} {word if n == 1 else many or word + 's'}"
+
+
+def _print_run(
+    args: argparse.Namespace, presets: tuple[Any, Any], summary: Any, out: Path, recording: Any
+) -> None:
+    """What ``run`` prints at the end: the notes (stderr), the summary table, the files."""
+    env_preset, agent_preset = presets
+    in_process = args.workers == 1 and args.backend == "local" and not args.episode_timeout
+    for note in (
+        None if in_process else _load_note(summary.workers),
+        _recording_note(recording, agent_preset),
+    ):
+        if note:
+            print(note, file=sys.stderr)
     last_seed = args.seed + args.episodes - 1
-    in_process = scale["workers"] == 1 and scale["backend"] == "local" and not args.episode_timeout
-    where = "this process" if in_process else f"{summary.workers} worker processes"
+    where = (
+        "this process"
+        if in_process
+        else _plural(summary.workers, "worker process", "worker processes")
+    )
+    resumed = f", {_plural(summary.n_resumed, 'episode')} resumed" if summary.n_resumed else ""
     print(
         f"{env_preset.name} / {agent_preset.name}, seeds {args.seed}..{last_seed} "
-        f"({summary.backend} backend, {where}"
-        + (f", {summary.n_resumed} episodes resumed" if summary.n_resumed else "")
-        + ")"
+        f"({summary.backend} backend, {where}{resumed})"
     )
     print(summary.table())
     print(f"wrote {out / 'episodes.csv'}, {out / 'steps.csv'}, {out / 'run.json'}")
     recorded = _recording_summary(recording, out)
     if recorded:
         print(recorded)
-    return 0 if summary.failed == 0 else 1
 
 
 def _add_soak_args(bench_sub: argparse._SubParsersAction) -> None:
@@ -457,28 +599,18 @@ def _add_soak_args(bench_sub: argparse._SubParsersAction) -> None:
     soak = bench_sub.add_parser(
         "soak", help="many short episodes: RSS of the parent and the workers over the run"
     )
-    soak.add_argument(
-        "--episodes", type=_positive_int("--episodes"), default=1000, help="default 1000"
-    )
-    soak.add_argument(
-        "--max-steps",
-        type=_positive_int("--max-steps"),
-        default=20,
-        help="steps per episode (default 20)",
-    )
+    soak.add_argument("--episodes", type=_int_at_least(1), default=1000, help="episodes")
+    soak.add_argument("--max-steps", type=_int_at_least(1), default=20, help="steps per episode")
     soak.add_argument(
         "--workers",
-        type=_positive_int("--workers"),
+        type=_int_at_least(1),
         default=None,
         help="worker processes (default: all cores)",
     )
-    soak.add_argument("--env", default="highway", help="env preset (default highway)")
-    soak.add_argument("--agent", default="esovg", help="agent preset (default esovg)")
+    soak.add_argument("--env", default="highway", help="env preset")
+    soak.add_argument("--agent", default="esovg", help="agent preset")
     soak.add_argument(
-        "--sample-every",
-        type=_positive_int("--sample-every"),
-        default=10,
-        help="episodes between RSS samples (default 10)",
+        "--sample-every", type=_int_at_least(1), default=10, help="episodes between RSS samples"
     )
     _add_output_args(soak, Path("results/bench-soak"))
 
@@ -486,11 +618,21 @@ def _add_soak_args(bench_sub: argparse._SubParsersAction) -> None:
 def _run_soak(args: argparse.Namespace) -> int:
     import os
 
+    from esovg_drive.bench.records import command_clock
     from esovg_drive.bench.soak import run_soak
-    from esovg_drive.presets import PresetError
+    from esovg_drive.presets import PresetError, load_agent_preset, load_env_preset
+    from esovg_drive.runner import BuildError, preflight
 
     workers = args.workers if args.workers is not None else (os.cpu_count() or 1)
-    try:
+    problem = _output_error(args.out, SOAK_RESULTS, args.overwrite)
+    if problem:
+        return _fail(problem)
+    try:  # the presets and their env, checked before the earlier results go
+        preflight(load_env_preset(args.env), load_agent_preset(args.agent), 0, args.max_steps)
+    except (PresetError, BuildError) as exc:
+        return _fail(exc)
+    _clear_outputs(args.out, SOAK_RESULTS)
+    with command_clock() as elapsed:
         report = run_soak(
             args.out,
             episodes=args.episodes,
@@ -501,20 +643,14 @@ def _run_soak(args: argparse.Namespace) -> int:
             sample_every=args.sample_every,
             progress=not args.no_progress,
         )
-    except PresetError as exc:
-        print(f"esovg-drive: {exc}", file=sys.stderr)
-        return 2
+        _finish_record(report.header_path, elapsed())
     print(report.summary)
     print(f"wrote {report.csv_path}, {report.header_path}, {report.plot_path}")
     return 0 if report.figures["failed"] == 0 else 1
 
 
-def build_parser() -> argparse.ArgumentParser:
-    parser = argparse.ArgumentParser(
-        prog="esovg-drive",
-        description="Exact ESOVG path planning: benchmarks and driving runs.",
-    )
-    sub = parser.add_subparsers(dest="command", required=True)
+def _add_run_parser(sub: argparse._SubParsersAction) -> None:
+    """``esovg-drive run`` and its flags."""
     run_p = sub.add_parser("run", help="headless episodes of an agent in an environment")
     run_p.add_argument(
         "--env",
@@ -527,15 +663,27 @@ def build_parser() -> argparse.ArgumentParser:
         default="esovg",
         help="agent preset: a name (esovg, vg, idm) or a path to a .toml file",
     )
-    run_p.add_argument("--episodes", type=int, default=10, help="number of episodes (default 10)")
-    run_p.add_argument("--seed", type=int, default=0, help="seed of the first episode")
-    run_p.add_argument("--max-steps", type=int, default=None, help="cap on steps per episode")
+    run_p.add_argument("--episodes", type=_int_at_least(1), default=10, help="number of episodes")
     run_p.add_argument(
-        "--out", type=Path, default=None, help="output folder (default results/<env>-<agent>)"
+        "--seed", type=_int_at_least(0), default=0, help="seed of the first episode (>= 0)"
+    )
+    run_p.add_argument(
+        "--max-steps",
+        type=_int_at_least(1),
+        default=None,
+        help="cap on steps per episode (default: the env preset's max_steps, else the "
+        "episode's own end)",
+    )
+    run_p.add_argument(
+        "--out", type=Path, default=None, help="output folder (default: results/<env>-<agent>)"
     )
     run_p.add_argument("--no-progress", action="store_true", help="hide the progress bar")
     _add_recording_args(run_p)
     _add_scale_args(run_p)
+
+
+def _add_bench_parser(sub: argparse._SubParsersAction) -> None:
+    """``esovg-drive bench`` and its subcommands."""
     bench = sub.add_parser(
         "bench", help="benchmarks (no subcommand: a quick run of static and sim)"
     )
@@ -555,9 +703,29 @@ def build_parser() -> argparse.ArgumentParser:
         "--out",
         type=Path,
         default=Path("results/bench"),
-        help="output folder; static/ and sim/ are written inside it (default results/bench)",
+        help="output folder; static/ and sim/ are written inside it",
+    )
+    bench.add_argument(
+        "--overwrite",
+        action="store_true",
+        help="replace the results of an earlier run in static/ and sim/",
     )
     bench.add_argument("--no-progress", action="store_true", help="hide the progress bar")
+
+
+def build_parser() -> argparse.ArgumentParser:
+    """The ``esovg-drive`` parser: ``run``, ``bench`` (``static``, ``sim``, ``soak``) and
+    ``report``, each option's help showing its default."""
+    from esovg_drive import __version__
+
+    parser = _Parser(
+        prog="esovg-drive",
+        description="Exact ESOVG path planning: benchmarks and driving runs.",
+    )
+    parser.add_argument("--version", action="version", version=f"%(prog)s {__version__}")
+    sub = parser.add_subparsers(dest="command", required=True)
+    _add_run_parser(sub)
+    _add_bench_parser(sub)
     report_p = sub.add_parser(
         "report", help="a markdown results page (to stdout) from run folders of `run`"
     )
@@ -579,15 +747,12 @@ def _run_report(args: argparse.Namespace) -> int:
     for text in args.compare:
         parts = text.split(",")
         if len(parts) != 2:
-            print(f"esovg-drive: --compare: expected A,B (two run folders), got {text!r}",
-                  file=sys.stderr)  # fmt: skip
-            return 2
+            return _fail(f"--compare: expected A,B (two run folders), got {text!r}")
         pairs.append((Path(parts[0]), Path(parts[1])))
     try:
         sys.stdout.write(report(args.runs, pairs))
     except ReportError as exc:
-        print(f"esovg-drive: {exc}", file=sys.stderr)
-        return 2
+        return _fail(exc)
     return 0
 
 
@@ -608,7 +773,6 @@ def main(argv: Sequence[str] | None = None) -> int:
             return _run_sim(args)
         return _run_bench_all(args)
     parser.error(f"unknown command {args.command!r}")
-    return 2
 
 
 if __name__ == "__main__":  # pragma: no cover

@@ -7,7 +7,10 @@ value raises :class:`PresetError` naming the file and the dotted key. A preset i
 name (a shipped preset, see :func:`list_presets`) or by path (any ``.toml`` file).
 
 It imports neither gymnasium nor highway-env (the stages' settings come from
-:mod:`esovg_drive.driving.settings`, standard library only).
+:mod:`esovg_drive.driving.settings`, standard library only). An env preset's ``id`` and
+``[config]`` keys are checked against the scenario when the run starts
+(:func:`esovg_drive.runner.check_env_preset`, with :func:`check_env_config` and
+:func:`unknown_env_id` from here), since that needs the simulator.
 
 Examples
 --------
@@ -22,12 +25,13 @@ from __future__ import annotations
 
 import copy
 import datetime
+import difflib
 import importlib
 import math
 import os
 import tomllib
 import types
-from collections.abc import Mapping
+from collections.abc import Iterable, Mapping
 from dataclasses import dataclass, field, fields
 from pathlib import Path
 from typing import Any, Literal
@@ -129,8 +133,10 @@ class EnvPreset:
     id: str
     """Gymnasium id, e.g. ``"esovg_drive/Highway-v0"``."""
     config: Mapping[str, Any] = field(hash=False)
-    """The ``[config]`` table: highway-env config overrides, passed through unchecked.
-    Read-only; :meth:`config_dict` gives a mutable copy to hand to ``gym.make``."""
+    """The ``[config]`` table: highway-env config overrides, passed through as given (its
+    keys are checked against the scenario's ``default_config()`` when a run starts, see
+    :func:`check_env_config`). Read-only; :meth:`config_dict` gives a mutable copy to hand
+    to ``gym.make``."""
     max_steps: int | None = None
     """Episode step cap applied by the runner, or ``None`` for the env's own end."""
     description: str = ""
@@ -356,6 +362,47 @@ def load_env_preset(name_or_path: str | Path) -> EnvPreset:
         )
     except _FieldError as exc:
         raise PresetError(f"{shown}: {exc}") from None
+
+
+def _closest(word: str, choices: Iterable[str]) -> list[str]:
+    """Up to three of ``choices`` that look like ``word`` (difflib), best first."""
+    return difflib.get_close_matches(word, list(choices), n=3, cutoff=0.6)
+
+
+def check_env_config(preset: EnvPreset, valid_keys: Iterable[str], scenario: str) -> None:
+    """Check the top-level keys of ``preset.config`` against ``valid_keys``, the keys of
+    the ``default_config()`` of ``scenario`` (named in the message, e.g. the env class).
+
+    Nested tables (``observation``, ``action``) are not looked into: their keys depend on
+    the type they choose.
+
+    Raises
+    ------
+    PresetError
+        Naming the file, each unknown ``config.<key>`` and the closest valid keys.
+    """
+    valid = sorted(valid_keys)
+    unknown = [key for key in preset.config if key not in valid]
+    if not unknown:
+        return
+    parts = []
+    for key in unknown:
+        close = _closest(key, valid)
+        hint = f"closest valid keys: {', '.join(close)}" if close else f"valid: {', '.join(valid)}"
+        parts.append(f"config.{key}: unknown key of {scenario}; {hint}")
+    raise PresetError(f"{_shown(preset.path, 'envs')}: " + "; ".join(parts))
+
+
+def unknown_env_id(preset: EnvPreset, registered: Iterable[str], reason: str = "") -> PresetError:
+    """The error of a preset whose ``id`` is not among the ``registered`` gymnasium ids:
+    it names the file, ``id`` and the closest registered ids."""
+    close = _closest(preset.id, registered)
+    hint = f"; closest registered ids: {', '.join(close)}" if close else ""
+    why = f" ({reason})" if reason else ""
+    return PresetError(
+        f"{_shown(preset.path, 'envs')}: id: {preset.id!r} is not a registered gymnasium "
+        f"id{why}{hint}"
+    )
 
 
 def _agent_layers(path: Path) -> list[tuple[Path, dict[str, Any]]]:

@@ -11,32 +11,60 @@ Files in the output folder:
 
 Rows are appended and flushed as each episode finishes, so an interrupted run keeps every
 finished episode, and ``resume=True`` continues it; an episode that raises is recorded as
-failed and the run goes on. The same seeds give the same files apart from the timing
-columns, whether the episodes run in this process, on local worker processes or on Ray
-(``workers``, ``backend``; see :mod:`esovg_drive.backends`): rows are written in episode
-order. On worker processes an episode past ``episode_timeout_s``, or whose worker dies, is
-a failed row too, and a new worker takes over.
+failed (one line on stderr says so) and the run goes on. ``run.json`` is written before the
+first episode and again at the end with the run's duration. Before anything is written, the
+env preset is checked (its id and ``[config]`` keys, :func:`check_env_preset`) and the env
+and the agent are built once in this process (:func:`preflight`), so that a preset that
+cannot run fails at once instead of in every episode. Every column is described in
+``docs/output.md``; real numbers are written rounded (:func:`csv_row`).
+
+The same seeds give the same files apart from the timing columns, whether the episodes run
+in this process, on local worker processes or on Ray (``workers``, ``backend``; see
+:mod:`esovg_drive.backends`): rows are written in episode order. On worker processes an
+episode past ``episode_timeout_s``, or whose worker dies, is a failed row too, and a new
+worker takes over.
 """
 
 from __future__ import annotations
 
+import contextlib
 import csv
 import io
 import json
 import math
+import multiprocessing
 import os
+import sys
+import threading
 import time
 from array import array
-from collections.abc import Callable, Iterator
+from collections.abc import Callable, Iterator, Mapping, Sequence
 from dataclasses import dataclass
+from datetime import UTC, datetime
 from pathlib import Path
 from typing import Any, Protocol
 
 import numpy as np
 from tqdm import tqdm
 
-from esovg_drive.bench.records import RowWriter, machine_header, write_json_atomic
-from esovg_drive.presets import AgentPreset, EnvPreset, preset_record
+from esovg_drive.bench.records import (
+    OutputError,
+    RowWriter,
+    check_output_dir,
+    earlier_results,
+    earlier_results_error,
+    machine_header,
+    remove_files,
+    set_duration,
+    write_json_atomic,
+)
+from esovg_drive.presets import (
+    AgentPreset,
+    EnvPreset,
+    check_env_config,
+    preset_record,
+    unknown_env_id,
+)
 
 EPISODE_FIELDS = (
     "episode", "seed", "steps", "crashed", "offroad", "terminated", "truncated", "failed",
@@ -57,6 +85,24 @@ TIMING_FIELDS = frozenset(
      "search_ms", "validate_ms", "control_ms", "plan_p50_ms", "plan_p99_ms", "plan_max_ms",
      "env_step_p50_ms"}
 )  # fmt: skip
+#: What a run leaves in its folder (globs relative to it): an ``--out`` holding any of them
+#: holds an earlier run.
+RESULT_PATTERNS = ("episodes.csv", "steps.csv", "run.json", "snapshots/ep*_step*.png")
+#: Decimals of the real numbers written to the CSVs: wall-clock times (``*_ms``) to 0.1 us,
+#: every other real number (s, m, m/s, rad, degrees, means) to 6 decimals.
+MS_DECIMALS, DECIMALS = 4, 6
+
+
+def _rounded(key: str, value: Any) -> Any:
+    if isinstance(value, float) and math.isfinite(value):
+        return round(float(value), MS_DECIMALS if key.endswith("_ms") else DECIMALS)
+    return value
+
+
+def csv_row(row: Mapping[str, Any]) -> dict[str, Any]:
+    """``row`` as written to a CSV: finite reals rounded to :data:`MS_DECIMALS` (``*_ms``
+    columns) or :data:`DECIMALS`; nan, inf, integers, flags and text as they are."""
+    return {key: _rounded(key, value) for key, value in row.items()}
 
 
 class StepObserver(Protocol):
@@ -91,6 +137,106 @@ def make_env(preset: EnvPreset, render_mode: str | None = None) -> Any:
     return gym.make(preset.id, config=dict(preset.config), render_mode=render_mode)
 
 
+class BuildError(ValueError):
+    """An env or agent preset whose environment or agent cannot be built; the message
+    names the preset and the exception (one line)."""
+
+
+def _scenario_class(entry_point: Any) -> Any:
+    """The class (or callable) behind a gymnasium entry point, or None if it does not load."""
+    if not isinstance(entry_point, str):
+        return entry_point
+    from gymnasium.envs.registration import load_env_creator
+
+    try:
+        return load_env_creator(entry_point)
+    except Exception:  # the build in preflight() reports it
+        return None
+
+
+def check_env_preset(preset: EnvPreset) -> None:
+    """Check the preset's ``id`` against gymnasium's registry and the top-level keys of its
+    ``[config]`` against its scenario's ``default_config()`` (imports gymnasium and
+    highway-env, which registers its own ids).
+
+    Raises
+    ------
+    PresetError
+        Naming the file and ``id`` or ``config.<key>``, with the closest valid names.
+    """
+    import gymnasium as gym
+
+    import esovg_drive  # noqa: F401  (registers the esovg_drive/* ids)
+
+    with contextlib.suppress(ImportError):
+        import highway_env  # noqa: F401  (registers highway-v0 and the others)
+    try:
+        spec = gym.spec(preset.id)
+    except gym.error.Error as exc:
+        raise unknown_env_id(preset, list(gym.registry), str(exc)) from None
+    cls = _scenario_class(spec.entry_point)
+    defaults = getattr(cls, "default_config", None)
+    if callable(defaults):
+        keys = defaults()
+        if isinstance(keys, Mapping):
+            name = getattr(cls, "__name__", str(spec.entry_point))
+            check_env_config(preset, keys, f"{name}.default_config() ({preset.id})")
+
+
+def episode_limit(env: Any, max_steps: int | None) -> int | None:
+    """Steps an episode of ``env`` lasts at most: ``max_steps``, or the env's ``duration``
+    times its policy frequency, whichever is smaller (None when neither is known)."""
+    config = getattr(env.unwrapped, "config", None) or {}
+    limits = [] if max_steps is None else [int(max_steps)]
+    with contextlib.suppress(KeyError, TypeError, ValueError):
+        limits.append(round(float(config["duration"]) * float(config["policy_frequency"])))
+    return min(limits) if limits else None
+
+
+def preflight(
+    env_preset: EnvPreset,
+    agent_preset: AgentPreset,
+    seed: int,
+    max_steps: int | None = None,
+    render_mode: str | None = None,
+) -> int | None:
+    """Check the env preset (:func:`check_env_preset`), make its env and reset it with
+    ``seed`` and build the agent, here and once, then close the env; return the step
+    limit of an episode (:func:`episode_limit`).
+
+    Raises
+    ------
+    PresetError
+        From :func:`check_env_preset`.
+    BuildError
+        ``env preset NAME: could not build the environment: TypeError: ...`` (or the agent).
+    """
+    from esovg_drive.agents import make_agent
+    from esovg_drive.backends import exception_message as one_line
+
+    check_env_preset(env_preset)
+    env = None
+    try:
+        env = make_env(env_preset, render_mode)
+        env.reset(seed=seed)
+        limit = episode_limit(env, max_steps)
+    except Exception as exc:
+        raise BuildError(
+            f"env preset {env_preset.name}: could not build the environment: {one_line(exc)}"
+        ) from exc
+    finally:
+        if env is not None:
+            with contextlib.suppress(Exception):
+                env.close()
+    try:
+        make_agent(agent_preset)
+    except Exception as exc:
+        raise BuildError(
+            f"agent preset {agent_preset.name}: could not build the agent: {one_line(exc)}"
+        ) from exc
+    return limit
+
+
 @dataclass(frozen=True)
 class EpisodeResult:
     """One episode's row and its step rows."""
@@ -112,14 +258,18 @@ def run_episode(
     seed: int,
     max_steps: int | None,
     observer: StepObserver | None = None,
+    on_step: Callable[[int, int], None] | None = None,
 ) -> EpisodeResult:
-    """Run one seeded episode; exceptions propagate (the caller records them)."""
+    """Run one seeded episode; exceptions propagate (the caller records them).
+
+    ``on_step(episode, step)`` is called after each step, outside the timed parts (the
+    progress bar)."""
     env.reset(seed=seed)
     agent.reset(env)
     if observer is not None:
         observer.on_reset(env, agent, episode)
     try:
-        return _episode_loop(env, agent, episode, seed, max_steps, observer)
+        return _episode_loop(env, agent, episode, seed, max_steps, observer, on_step)
     finally:
         if observer is not None:
             observer.on_end(env, agent, episode)
@@ -141,6 +291,16 @@ def yaw_rate_and_lateral_accel(
     turn = math.pi - (math.pi - (new_heading_rad - heading_rad)) % (2 * math.pi)
     yaw_rate = turn / dt_s
     return yaw_rate, 0.5 * (speed_mps + new_speed_mps) * yaw_rate
+
+
+def plans(agent: Any) -> bool:
+    """Whether ``agent`` plans paths: its ``plans`` attribute, else whether it is a
+    :class:`~esovg_drive.agents.PlanningAgent`. The rows of an agent that does not (the
+    IDM baseline) leave ``path_found``, ``path_length_m`` and ``n_no_path`` empty."""
+    from esovg_drive.agents import PlanningAgent
+
+    flag = getattr(agent, "plans", None)
+    return bool(flag) if isinstance(flag, bool) else isinstance(agent, PlanningAgent)
 
 
 def _step_row(
@@ -186,8 +346,10 @@ def _episode_loop(
     seed: int,
     max_steps: int | None,
     observer: StepObserver | None,
+    on_step: Callable[[int, int], None] | None = None,
 ) -> EpisodeResult:
     u = env.unwrapped
+    planning = plans(agent)
     dt_s = 1.0 / float(u.config["policy_frequency"])  # one env.step of simulated time
     steps: list[dict[str, Any]] = []
     timings: list[tuple[float, float]] = []
@@ -218,18 +380,24 @@ def _episode_loop(
         position = new_position
         timings.append(((t1 - t0) * 1e3, (t2 - t1b) * 1e3))
         row = _step_row(episode, k, timings[-1], agent.last, ego, info)
+        if not planning:
+            row["path_found"] = row["path_length_m"] = ""
         yaw, lat = yaw_rate_and_lateral_accel(
             heading, row["heading_rad"], speed, row["speed_mps"], dt_s
         )
         row["yaw_rate_radps"], row["lateral_accel_mps2"] = yaw, lat
         heading, speed = row["heading_rad"], row["speed_mps"]
         steps.append(row)
+        if on_step is not None:
+            on_step(episode, k)
         k += 1
     row = _episode_row(episode, seed, steps, timings, u, (terminated, truncated))
+    if not planning:
+        row["n_no_path"] = ""
     success = bool(info.get("success", False)) and not (row["crashed"] or row["offroad"])
     row["success"] = success
     row["time_to_goal_s"] = round(len(steps) * dt_s, 6) if success else math.nan
-    row["distance_m"] = round(distance, 4)
+    row["distance_m"] = distance
     return EpisodeResult(row, steps)
 
 
@@ -268,7 +436,7 @@ def _episode_row(
         if steps
         else 0.0,
         "mean_total": float(np.mean([s["obstacles_total"] for s in steps])) if steps else 0.0,
-        "n_no_path": sum(1 for s in steps if not s["path_found"]),
+        "n_no_path": sum(1 for s in steps if s["path_found"] != "" and not s["path_found"]),
         "n_dropped": sum(s["n_dropped"] for s in steps),
         "error": "",
     }
@@ -472,7 +640,7 @@ class _Totals:
         self.speeds.append(float(row["mean_speed_mps"]))
         self.crashed += int(_flag(row["crashed"]))
         self.offroad += int(_flag(row["offroad"]))
-        self.no_path += int(row["n_no_path"])
+        self.no_path += int(row["n_no_path"] or 0)  # empty: an agent that does not plan
         if _flag(row["success"]):
             self.succeeded += 1
             self.times_to_goal.append(float(row["time_to_goal_s"]))
@@ -501,6 +669,252 @@ def _check_run_args(
         )
 
 
+def _check_run(
+    out: Path,
+    episodes: int,
+    seed: int,
+    scale: tuple[int, str, str | None, float | None],
+    resume: bool,
+    exist_ok: bool,
+) -> list[Path]:
+    """Check :func:`run`'s arguments and its folder before anything runs; return the
+    earlier results in ``out`` (which a fresh start deletes)."""
+    workers, backend, address, episode_timeout_s = scale
+    if isinstance(episodes, bool) or not isinstance(episodes, int) or episodes < 1:
+        raise ValueError(f"episodes: must be at least 1, got {episodes!r}")
+    if isinstance(seed, bool) or not isinstance(seed, int) or seed < 0:
+        raise ValueError(f"seed: must be an integer of at least 0, got {seed!r}")
+    _check_run_args(workers, backend, address, episode_timeout_s)
+    if backend == "ray":
+        from esovg_drive.backends import require_ray
+
+        require_ray()
+    check_output_dir(out)
+    found = earlier_results(out, RESULT_PATTERNS)
+    if found and not resume and not exist_ok:
+        raise earlier_results_error(out, found, resume=True)
+    return found
+
+
+def _open_folder(
+    out: Path, settings: dict[str, Any], episodes: int, resume: bool, found: list[Path]
+) -> tuple[list[dict[str, str]], list[dict[str, str]], set[int]]:
+    """Make ``out``; with ``resume``, check its run and keep its finished episodes (their
+    rows, step rows and indices), else delete the earlier results ``found`` in it."""
+    try:
+        out.mkdir(parents=True, exist_ok=True)
+    except OSError as exc:
+        raise OutputError(f"--out: cannot make {out}: {exc.strerror or exc}") from exc
+    record_path = out / "run.json"
+    kept_rows: list[dict[str, str]] = []
+    kept_steps: list[dict[str, str]] = []
+    if resume and record_path.exists():
+        _check_resumable(record_path, settings)
+        kept_rows, kept_steps = _recover(out)
+    else:
+        remove_files(found)
+    done = {int(row["episode"]) for row in kept_rows}
+    if done and max(done) >= episodes:
+        raise ResumeError(
+            f"--episodes: {out} already holds episode {max(done)}, so --resume needs "
+            f"--episodes {max(done) + 1} or more (got {episodes})"
+        )
+    settings["n_resumed"] = len(done)
+    return kept_rows, kept_steps, done
+
+
+class _Progress:
+    """The run's progress bar, on stderr: the steps played out of every episode's step
+    limit, advanced per step where the backend reports steps (this process, local worker
+    processes) and per episode on Ray, with the episodes done, failed and crashed in its
+    postfix (without a known step limit it counts episodes). A failed episode gets one
+    line on stderr, with or without the bar."""
+
+    def __init__(
+        self, enabled: bool, label: str, episodes: int, limit: int | None, totals: _Totals
+    ) -> None:
+        self.limit = limit
+        self.episodes = episodes
+        self.per_step = enabled and limit is not None
+        """Whether steps are counted (else the bar moves as episodes end)."""
+        self.n_done, self.failed, self.crashed = totals.episodes, totals.failed, totals.crashed
+        per = limit or 1
+        self.bar = tqdm(
+            total=episodes * per,
+            initial=self.n_done * per,
+            desc=label,
+            unit="step" if limit else "episode",
+            disable=not enabled,
+        )
+        self._seen: dict[int, int] = {}
+        self._ended: set[int] = set()
+        self._lock = threading.Lock()
+
+    def step(self, episode: int, step: int) -> None:
+        """``episode`` has played ``step + 1`` steps."""
+        if not self.per_step or episode in self._ended:
+            return
+        n = min(step + 1, self.limit or 0)
+        with self._lock:
+            seen = self._seen.get(episode, 0)
+            if n > seen and episode not in self._ended:
+                self._seen[episode] = n
+                self.bar.update(n - seen)
+
+    def end(self, result: EpisodeResult) -> None:
+        """An episode ended: the rest of its step limit is counted, and a failure said."""
+        row = result.row
+        episode = int(row["episode"])
+        failed = _flag(row["failed"])
+        with self._lock:
+            self._ended.add(episode)
+            self.bar.update((self.limit or 1) - self._seen.pop(episode, 0))
+            self.n_done += 1
+            self.failed += int(failed)
+            self.crashed += int(_flag(row["crashed"]))
+            done = {"episodes": f"{self.n_done}/{self.episodes}", "failed": self.failed}
+            self.bar.set_postfix({**done, "crashed": self.crashed})
+            if failed:
+                line = f"episode {episode} (seed {row['seed']}) failed: {row['error']}"
+                tqdm.write(line, file=sys.stderr)
+
+    def watch(self, counts: Any, episodes: Sequence[int], every_s: float = 0.25) -> Any:
+        """Follow ``counts`` (steps played per episode, written by the worker processes)
+        from a thread every ``every_s``; returns the function that stops it."""
+        stop = threading.Event()
+
+        def poll() -> None:
+            while not stop.wait(every_s):
+                for i in episodes:
+                    if counts[i] and i not in self._ended:
+                        self.step(i, counts[i] - 1)
+
+        thread = threading.Thread(target=poll, name="esovg-progress", daemon=True)
+        thread.start()
+
+        def halt() -> None:
+            stop.set()
+            thread.join()
+
+        return halt
+
+    def close(self) -> None:
+        self.bar.close()
+
+
+def _results(
+    jobs: list[Any], bar: _Progress, in_process: bool, backend: str, address: str | None,
+    info: dict[str, Any],
+) -> Iterator[EpisodeResult]:  # fmt: skip
+    """The results of ``jobs`` as the episodes end, from this process or ``backend``
+    (``info["workers"]``: the workers that play them); ``bar`` follows their steps."""
+    from esovg_drive.backends import EpisodeWorker, play_local, play_ray
+
+    if not jobs:
+        return
+    first = jobs[0]
+    if in_process:
+        worker = EpisodeWorker(first.env_preset, first.agent_preset, first.observer)
+        worker.on_step = bar.step if bar.per_step else None
+        yield from _play_here(jobs, worker)
+    elif backend == "ray":
+        yield from play_ray(jobs, info["workers"], address, info)
+    else:
+        counts = multiprocessing.RawArray("q", bar.episodes) if bar.per_step else None
+        halt = bar.watch(counts, [job.episode for job in jobs]) if counts is not None else None
+        try:
+            yield from play_local(jobs, info["workers"], first.timeout_s, counts)
+        finally:
+            if halt is not None:
+                halt()
+
+
+def _write_results(
+    results: Iterator[EpisodeResult],
+    out: Path,
+    todo: list[int],
+    append: bool,
+    totals: _Totals,
+    bar: _Progress,
+    on_episode: Callable[[EpisodeResult], None] | None,
+) -> None:
+    """Write the rows of ``results`` in episode order (``todo``) as they come, each
+    episode's flushed whole, its steps first; add them to ``totals``."""
+    waiting: dict[int, EpisodeResult] = {}  # finished ahead of an earlier episode
+    order = iter(todo)
+    next_episode = next(order, None)
+    with (
+        RowWriter(out / "episodes.csv", EPISODE_FIELDS, append=append) as ep_writer,
+        RowWriter(out / "steps.csv", STEP_FIELDS, append=append) as step_writer,
+    ):
+        try:
+            for result in results:
+                bar.end(result)
+                waiting[int(result.row["episode"])] = result
+                while next_episode in waiting:
+                    ready = waiting.pop(next_episode)
+                    step_writer.write_many(csv_row(step) for step in ready.steps)
+                    ep_writer.write(csv_row(ready.row))
+                    totals.add_steps(ready.steps)
+                    totals.add_row(ready.row)
+                    if on_episode is not None:
+                        on_episode(ready)
+                    next_episode = next(order, None)
+        finally:
+            close = getattr(results, "close", None)
+            if close is not None:
+                close()
+
+
+def _summary(out: Path, totals: _Totals, workers: int, backend: str, n_resumed: int) -> RunSummary:
+    """The :class:`RunSummary` of ``totals``."""
+    return RunSummary(
+        out=out,
+        episodes=totals.episodes,
+        failed=totals.failed,
+        crashed=totals.crashed,
+        offroad=totals.offroad,
+        succeeded=totals.succeeded,
+        mean_time_to_goal_s=float(np.mean(totals.times_to_goal))
+        if totals.times_to_goal
+        else math.nan,
+        mean_speed_mps=float(np.mean(totals.speeds)) if totals.speeds else math.nan,
+        lat_accel_p99_mps2=_percentile(totals.lat_accel, 99),
+        plan_p50_ms=_percentile(totals.plan_ms, 50),
+        plan_p99_ms=_percentile(totals.plan_ms, 99),
+        env_step_p50_ms=_percentile(totals.env_ms, 50),
+        n_no_path=totals.no_path,
+        workers=workers,
+        backend=backend,
+        n_resumed=n_resumed,
+    )
+
+
+def _settings(
+    env_preset: EnvPreset,
+    agent_preset: AgentPreset,
+    counts: tuple[int, int, int | None],
+    scale: tuple[int, str, str | None, float | None],
+    in_process: bool,
+) -> dict[str, Any]:
+    """The ``settings`` of ``run.json``."""
+    episodes, seed, cap = counts
+    workers, backend, address, episode_timeout_s = scale
+    return {
+        "env": preset_record(env_preset),
+        "agent": preset_record(agent_preset),
+        "episodes": episodes,
+        "seed": seed,
+        "max_steps": cap,
+        "backend": backend,
+        "workers": workers,
+        "in_process": in_process,
+        "address": address,
+        "episode_timeout_s": episode_timeout_s,
+        "latency_under_load": workers > 1,
+    }
+
+
 def run(
     env_preset: EnvPreset,
     agent_preset: AgentPreset,
@@ -515,10 +929,15 @@ def run(
     backend: str = "local",
     address: str | None = None,
     resume: bool = False,
+    exist_ok: bool = True,
     episode_timeout_s: float | None = None,
     on_episode: Callable[[EpisodeResult], None] | None = None,
 ) -> RunSummary:
     """Run ``episodes`` seeded episodes (seeds ``seed, seed + 1, ...``) headless into ``out``.
+
+    Before anything is written the arguments and ``out`` are checked and the env and the
+    agent built once here (:func:`preflight`): a bad preset raises :class:`PresetError` or
+    :class:`BuildError`, a bad ``out`` :class:`OutputError`.
 
     Parameters
     ----------
@@ -537,6 +956,10 @@ def run(
         Continue the run in ``out``: episodes in its ``episodes.csv`` are kept and skipped,
         a torn last line and the steps of unfinished episodes are dropped. Raises
         :class:`ResumeError` when ``out/run.json`` has other presets, seed or step cap.
+    exist_ok
+        Without ``resume``, whether an ``out`` that holds an earlier run (any of
+        :data:`RESULT_PATTERNS`) may be replaced: its files are deleted first. False
+        raises :class:`OutputError` instead (the CLI's default; ``--overwrite`` is True).
     episode_timeout_s
         Wall-clock limit of one episode, s: an episode past it is a failed row (its worker
         is replaced). A worker process that dies fails its episode in the same way.
@@ -544,125 +967,40 @@ def run(
         Called in this process with each episode's result, in episode order, after its
         rows are on disk.
     """
-    from esovg_drive.backends import EpisodeJob, EpisodeWorker, play_local, play_ray
+    from esovg_drive.backends import EpisodeJob
 
-    if episodes < 1:
-        raise ValueError(f"episodes: must be at least 1, got {episodes}")
-    _check_run_args(workers, backend, address, episode_timeout_s)
-    if backend == "ray":
-        from esovg_drive.backends import require_ray
-
-        require_ray()
+    started, clock = datetime.now(UTC), time.perf_counter()
+    scale = (workers, backend, address, episode_timeout_s)
+    found = _check_run(out, episodes, seed, scale, resume, exist_ok)
     cap = max_steps if max_steps is not None else env_preset.max_steps
+    render_mode = observer.render_mode if observer is not None else None
+    limit = preflight(env_preset, agent_preset, seed, cap, render_mode)
     in_process = backend == "local" and workers == 1 and episode_timeout_s is None
-    settings: dict[str, Any] = {
-        "env": preset_record(env_preset),
-        "agent": preset_record(agent_preset),
-        "episodes": episodes,
-        "seed": seed,
-        "max_steps": cap,
-        "backend": backend,
-        "workers": workers,
-        "in_process": in_process,
-        "address": address,
-        "episode_timeout_s": episode_timeout_s,
-        "latency_under_load": workers > 1,
-    }
-    out.mkdir(parents=True, exist_ok=True)
-    kept_rows: list[dict[str, str]] = []
-    kept_steps: list[dict[str, str]] = []
-    record_path = out / "run.json"
-    if resume and record_path.exists():
-        _check_resumable(record_path, settings)
-        kept_rows, kept_steps = _recover(out)
-    done = {int(row["episode"]) for row in kept_rows}
-    if done and max(done) >= episodes:
-        raise ResumeError(
-            f"--episodes: {out} already holds episode {max(done)}, so --resume needs "
-            f"--episodes {max(done) + 1} or more (got {episodes})"
-        )
-    todo = [i for i in range(episodes) if i not in done]
-    settings["n_resumed"] = len(done)
-    write_json_atomic(
-        record_path, machine_header(settings, extra_packages=("gymnasium", "highway-env"))
-    )
+    settings = _settings(env_preset, agent_preset, (episodes, seed, cap), scale, in_process)
+    kept_rows, kept_steps, done = _open_folder(out, settings, episodes, resume, found)
+    header = machine_header(settings, ("gymnasium", "highway-env"), started=started)
+    write_json_atomic(out / "run.json", header)
     totals = _Totals()
     totals.add_steps(kept_steps)
     for row in kept_rows:
         totals.add_row(row)
     del kept_steps
+    todo = [i for i in range(episodes) if i not in done]
     jobs = [
         EpisodeJob(env_preset, agent_preset, i, seed + i, cap, out, observer, episode_timeout_s)
         for i in todo
     ]
-    n_workers = max(1, min(workers, len(jobs)))
-    info: dict[str, Any] = {"workers": n_workers}
-    if not jobs:
-        results: Iterator[EpisodeResult] = iter(())
-    elif in_process:
-        results = _play_here(jobs, EpisodeWorker(env_preset, agent_preset, observer))
-    elif backend == "ray":
-        results = play_ray(jobs, n_workers, address, info)
-    else:
-        results = play_local(jobs, n_workers, episode_timeout_s)
-    waiting: dict[int, EpisodeResult] = {}  # finished ahead of an earlier episode
-    order = iter(todo)
-    next_episode = next(order, None)
-    with (
-        RowWriter(out / "episodes.csv", EPISODE_FIELDS, append=bool(done)) as ep_writer,
-        RowWriter(out / "steps.csv", STEP_FIELDS, append=bool(done)) as step_writer,
-        tqdm(
-            total=episodes,
-            initial=len(done),
-            desc=f"{env_preset.name} / {agent_preset.name}",
-            unit="episode",
-            disable=not progress,
-        ) as bar,
-    ):
-        try:
-            for result in results:
-                bar.update(1)
-                episode = int(result.row["episode"])
-                if _flag(result.row["failed"]) and progress:
-                    tqdm.write(
-                        f"episode {episode} (seed {result.row['seed']}) failed:\n"
-                        + (result.trace or result.row["error"])
-                    )
-                waiting[episode] = result
-                while next_episode in waiting:
-                    ready = waiting.pop(next_episode)
-                    step_writer.write_many(ready.steps)
-                    ep_writer.write(ready.row)
-                    totals.add_steps(ready.steps)
-                    totals.add_row(ready.row)
-                    if on_episode is not None:
-                        on_episode(ready)
-                    next_episode = next(order, None)
-                bar.set_postfix(crashed=totals.crashed, failed=totals.failed)
-        finally:
-            close = getattr(results, "close", None)
-            if close is not None:
-                close()
-    return RunSummary(
-        out=out,
-        episodes=totals.episodes,
-        failed=totals.failed,
-        crashed=totals.crashed,
-        offroad=totals.offroad,
-        succeeded=totals.succeeded,
-        mean_time_to_goal_s=float(np.mean(totals.times_to_goal))
-        if totals.times_to_goal
-        else math.nan,
-        mean_speed_mps=float(np.mean(totals.speeds)) if totals.speeds else math.nan,
-        lat_accel_p99_mps2=_percentile(totals.lat_accel, 99),
-        plan_p50_ms=_percentile(totals.plan_ms, 50),
-        plan_p99_ms=_percentile(totals.plan_ms, 99),
-        env_step_p50_ms=_percentile(totals.env_ms, 50),
-        n_no_path=totals.no_path,
-        workers=1 if in_process else int(info["workers"]),
-        backend=backend,
-        n_resumed=len(done),
-    )
+    info: dict[str, Any] = {"workers": max(1, min(workers, len(jobs)))}
+    label = f"{env_preset.name} / {agent_preset.name}"
+    bar = _Progress(progress, label, episodes, limit, totals)
+    try:
+        results = _results(jobs, bar, in_process, backend, address, info)
+        _write_results(results, out, todo, bool(done), totals, bar, on_episode)
+    finally:
+        bar.close()
+    write_json_atomic(out / "run.json", set_duration(header, time.perf_counter() - clock))
+    n_workers = 1 if in_process else int(info["workers"])
+    return _summary(out, totals, n_workers, backend, len(done))
 
 
 def _play_here(jobs: list[Any], worker: Any) -> Iterator[EpisodeResult]:

@@ -31,6 +31,7 @@ from esovg_drive.presets import (
     AgentPreset,
     EnvPreset,
     PresetError,
+    check_env_config,
     list_presets,
     load_agent_preset,
     load_env_preset,
@@ -38,6 +39,7 @@ from esovg_drive.presets import (
     preset_record,
     resolve_class,
     resolve_preset_path,
+    unknown_env_id,
 )
 
 REPO = Path(__file__).resolve().parent.parent
@@ -654,6 +656,38 @@ def test_presets_hash_pickle_and_copy() -> None:
 
 # ---------------------------------------------------------------------------------------------
 # The module itself.
+
+
+# --- checks against the scenario (their keys given: no simulator here) --------------------------
+
+
+def test_an_unknown_config_key_names_the_file_the_key_and_the_closest(tmp_path: Path) -> None:
+    path = write(tmp_path / "typo.toml", 'id = "x/Y-v0"\n[config]\nvehicle_count = 20\n')
+    preset = load_env_preset(path)  # loading does not know the scenario's keys
+    valid = ["vehicles_count", "vehicles_density", "lanes_count", "duration"]
+    with pytest.raises(PresetError) as caught:
+        check_env_config(preset, valid, "HighwayEnv.default_config()")
+    message = str(caught.value)
+    assert message.startswith(f"{path}: config.vehicle_count: unknown key of HighwayEnv")
+    assert "closest valid keys: vehicles_count" in message
+    assert "\n" not in message
+    check_env_config(load_env_preset("highway"), valid, "HighwayEnv")  # known keys pass
+
+
+def test_unknown_config_keys_without_a_close_one_list_the_valid_ones(tmp_path: Path) -> None:
+    path = write(tmp_path / "odd.toml", 'id = "x/Y-v0"\n[config]\nzzz = 1\nqqq = 2\n')
+    with error("config.zzz: unknown key of S; valid: a, b; config.qqq: unknown key of S"):
+        check_env_config(load_env_preset(path), ["b", "a"], "S")
+
+
+def test_an_unregistered_id_names_the_file_and_the_closest_ids(tmp_path: Path) -> None:
+    path = write(tmp_path / "id.toml", 'id = "esovg_drive/Highwy-v0"\n')
+    exc = unknown_env_id(load_env_preset(path), ["esovg_drive/Highway-v0", "CartPole-v1"], "gone")
+    assert isinstance(exc, PresetError)
+    assert str(exc) == (
+        f"{path}: id: 'esovg_drive/Highwy-v0' is not a registered gymnasium id (gone); "
+        "closest registered ids: esovg_drive/Highway-v0"
+    )
 
 
 def test_presets_import_only_the_standard_library() -> None:

@@ -6,9 +6,21 @@ import json
 import re
 import subprocess
 import sys
+from datetime import UTC, datetime, timedelta
 from pathlib import Path
 
-from esovg_drive.bench.records import machine_header, provenance
+import pytest
+
+from esovg_drive.bench.records import (
+    OutputError,
+    check_output_dir,
+    earlier_results,
+    earlier_results_error,
+    machine_header,
+    provenance,
+    record_duration,
+    write_json_atomic,
+)
 
 REPO = Path(__file__).resolve().parents[1]
 
@@ -47,3 +59,46 @@ def test_the_command_line_is_recorded(tmp_path: Path) -> None:
     record = json.loads(done.stdout)
     assert record["command"] == ["show.py", "--seed", "7"]
     assert record["cwd"] == str(tmp_path)
+
+
+def test_the_start_is_recorded_and_the_duration_left_for_the_end() -> None:
+    before = datetime.now(UTC).replace(microsecond=0)
+    record = provenance()
+    started = datetime.fromisoformat(record["started_utc"])
+    assert started.tzinfo is not None and started.utcoffset() == timedelta(0)
+    assert before <= started <= datetime.now(UTC)
+    assert record["duration_s"] is None
+    given = datetime(2026, 1, 2, 3, 4, 5, tzinfo=UTC)
+    header = machine_header({"a": 1}, started=given)
+    assert header["provenance"]["started_utc"] == "2026-01-02T03:04:05+00:00"
+
+
+def test_record_duration_fills_in_the_provenance(tmp_path: Path) -> None:
+    path = tmp_path / "header.json"
+    write_json_atomic(path, machine_header({"a": 1}))
+    assert record_duration(path, 12.345)
+    record = json.loads(path.read_text())
+    assert record["provenance"]["duration_s"] == 12.3
+    assert record["settings"] == {"a": 1}
+    assert not record_duration(tmp_path / "missing.json", 1.0)
+    (tmp_path / "bad.json").write_text("[1, 2]")
+    assert not record_duration(tmp_path / "bad.json", 1.0)
+
+
+def test_output_checks(tmp_path: Path) -> None:
+    check_output_dir(tmp_path / "new" / "deeper")  # missing folders are made later
+    (tmp_path / "f").write_text("x")
+    with pytest.raises(OutputError, match=r"^--out: .*/f is a file, not a folder$"):
+        check_output_dir(tmp_path / "f")
+    with pytest.raises(OutputError, match=r"/f/sub cannot be made: .*/f is a file"):
+        check_output_dir(tmp_path / "f" / "sub")
+    out = tmp_path / "out"
+    (out / "runs" / "a").mkdir(parents=True)
+    (out / "runs" / "a" / "run.json").write_text("{}")
+    (out / "notes.txt").write_text("mine")
+    found = earlier_results(out, ("sim.csv", "runs/*/run.json"))
+    assert found == [out / "runs" / "a" / "run.json"]
+    message = str(earlier_results_error(out, found))
+    assert "runs/a/run.json" in message and "--overwrite" in message
+    assert "--resume" not in message
+    assert "--resume" in str(earlier_results_error(out, found, resume=True))
