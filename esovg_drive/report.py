@@ -94,14 +94,27 @@ def outcome_row(run: Run) -> str:
     speed = _mean(run.column("mean_speed_mps"), 2)
     return (
         f"| {run.env} | {run.agent} | {n} ({_seeds(run)}) | {failed} | {crashed} | {offroad} "
-        f"| {rate} | {to_goal} | {speed} | {lat} |"
+        f"| {rate} | {_short(run, success)} | {to_goal} | {speed} | {lat} |"
     )
+
+
+def _short(run: Run, success: np.ndarray | None) -> str:
+    """Episodes that ended short of the goal without a crash or leaving the road, and (in
+    brackets) how many of those ended with other vehicles crashed on the road."""
+    if success is None or not len(success):
+        return "-"
+    short = ~success & ~run.flags("crashed") & ~run.flags("offroad")
+    if "traffic_crashed" not in run.episodes[0]:
+        return f"{int(short.sum())} (-)"
+    piled = short & (np.nan_to_num(run.column("traffic_crashed")) > 0)
+    return f"{int(short.sum())} ({int(piled.sum())})"
 
 
 OUTCOME_HEADER = (
     "| env | agent | episodes (seeds) | failed | crashed | off-road | success | "
+    "short of the goal (with crashed traffic) | "
     "mean time to goal (s) | mean speed (m/s) | lateral accel., worst episode p99 (m/s²) |\n"
-    "|---|---|---|---|---|---|---|---|---|---|"
+    "|---|---|---|---|---|---|---|---|---|---|---|"
 )
 
 

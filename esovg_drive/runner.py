@@ -68,16 +68,17 @@ from esovg_drive.presets import (
 
 EPISODE_FIELDS = (
     "episode", "seed", "steps", "crashed", "offroad", "terminated", "truncated", "failed",
-    "success", "time_to_goal_s", "distance_m", "mean_speed_mps", "lat_accel_p99_mps2",
-    "plan_p50_ms", "plan_p99_ms", "plan_max_ms", "env_step_p50_ms", "mean_considered",
-    "mean_total", "n_no_path", "n_dropped", "error",
+    "success", "time_to_goal_s", "traffic_crashed", "distance_m", "mean_speed_mps",
+    "lat_accel_p99_mps2", "plan_p50_ms", "plan_p99_ms", "plan_max_ms", "env_step_p50_ms",
+    "mean_considered", "mean_total", "n_no_path", "n_dropped", "error",
 )  # fmt: skip
 STEP_FIELDS = (
     "episode", "step", "plan_ms", "env_step_ms", "cspace_ms", "planner_ms", "prepare_ms",
     "filter_ms", "graph_ms", "search_ms", "validate_ms", "control_ms", "n_plans", "straight",
     "n_dropped", "obstacles_total", "obstacles_considered", "rho_deg", "widenings", "path_found",
-    "path_length_m", "status", "x_m", "y_m", "heading_rad", "speed_mps", "yaw_rate_radps",
-    "lateral_accel_mps2", "crashed", "offroad",
+    "path_length_m", "status", "slowed_for", "gap_m", "desired_speed_mps", "accel_mps2", "x_m",
+    "y_m", "heading_rad", "speed_mps", "yaw_rate_radps", "lateral_accel_mps2", "crashed",
+    "offroad",
 )  # fmt: skip
 #: Columns that hold wall-clock timings (they differ between otherwise identical runs).
 TIMING_FIELDS = frozenset(
@@ -330,6 +331,10 @@ def _step_row(
         "path_found": report.path_found,
         "path_length_m": report.path_length_m,
         "status": report.status,
+        "slowed_for": getattr(report, "slowed_for", ""),
+        "gap_m": getattr(report, "gap_m", math.inf),
+        "desired_speed_mps": getattr(report, "desired_speed_mps", math.nan),
+        "accel_mps2": getattr(report, "accel_mps2", math.nan),
         "x_m": float(ego.position[0]),
         "y_m": float(ego.position[1]),
         "heading_rad": float(ego.heading),
@@ -397,6 +402,7 @@ def _episode_loop(
     success = bool(info.get("success", False)) and not (row["crashed"] or row["offroad"])
     row["success"] = success
     row["time_to_goal_s"] = round(len(steps) * dt_s, 6) if success else math.nan
+    row["traffic_crashed"] = int(info.get("traffic_crashed", 0))
     row["distance_m"] = distance
     return EpisodeResult(row, steps)
 
@@ -425,6 +431,7 @@ def _episode_row(
         "failed": False,
         "success": False,
         "time_to_goal_s": math.nan,
+        "traffic_crashed": 0,
         "distance_m": math.nan,
         "mean_speed_mps": float(np.mean(speeds)) if speeds else math.nan,
         "lat_accel_p99_mps2": _percentile([abs(s["lateral_accel_mps2"]) for s in steps], 99),

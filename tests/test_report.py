@@ -57,12 +57,31 @@ def test_the_tables_are_the_runs_figures(tmp_path: Path) -> None:
     # 3 episodes, 1 crashed, 2 of 3 succeeded, mean time to goal of the successes (10, 12),
     # mean speed (5, 6, 7), the worst episode's lateral p99 (5)
     assert (
-        "| roundabout | esovg | 3 (1000-1002) | 0 | 1 | 0 | 67 % (2) | 11.00 | 6.00 | 5.00 |"
-        in page
+        "| roundabout | esovg | 3 (1000-1002) | 0 | 1 | 0 | 67 % (2) | 0 (-) | 11.00 | 6.00 "
+        "| 5.00 |" in page
     )
     # median p99 / env ratio over episodes: (2, 3, 4) / 10
     assert "| roundabout | esovg | 1 | 1.00 | 3.00 | 10.00 | 0.300 |" in page
     assert "`esovg-drive run` at commit aaaaaaa (dirty); box (cpu, 2 cores)" in page
+
+
+def test_episodes_short_of_the_goal_are_counted_with_those_crashed_traffic_blocked(
+    tmp_path: Path,
+) -> None:
+    global EPISODE
+    saved = EPISODE
+    EPISODE = (*saved, "traffic_crashed")
+    try:
+        rows = [
+            episode(0, True, traffic_crashed=2),  # reached the goal anyway
+            episode(1, False, traffic_crashed=3),  # short, with a pile
+            episode(2, False, traffic_crashed=0),  # short, no pile
+            episode(3, False, crashed=True, traffic_crashed=1),  # crashed: not "short"
+        ]
+        page = report([make_run(tmp_path / "a", "esovg", rows, steps(0, [0.0]))])
+    finally:
+        EPISODE = saved
+    assert "| 25 % (1) | 2 (1) |" in page
 
 
 def test_trajectories_are_compared_step_by_step(tmp_path: Path) -> None:
