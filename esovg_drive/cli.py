@@ -651,17 +651,20 @@ def _run_soak(args: argparse.Namespace) -> int:
 
 def _add_run_parser(sub: argparse._SubParsersAction) -> None:
     """``esovg-drive run`` and its flags."""
+    from esovg_drive.presets import list_presets  # standard library only: cheap
+
     run_p = sub.add_parser("run", help="headless episodes of an agent in an environment")
     run_p.add_argument(
         "--env",
         default="highway",
-        help="env preset: a name (highway, highway-dense, merge, roundabout, "
-        "roundabout-empty) or a path to a .toml file",
+        help=f"env preset: a name ({', '.join(list_presets('envs'))}) or a path to a .toml "
+        "file",
     )
     run_p.add_argument(
         "--agent",
         default="esovg",
-        help="agent preset: a name (esovg, vg, idm) or a path to a .toml file",
+        help=f"agent preset: a name ({', '.join(list_presets('agents'))}) or a path to a .toml "
+        "file",
     )
     run_p.add_argument("--episodes", type=_int_at_least(1), default=10, help="number of episodes")
     run_p.add_argument(

@@ -24,7 +24,7 @@ import shapely
 from conftest import boxes
 from hypothesis import given, settings
 from hypothesis import strategies as st
-from shapely import affinity
+from shapely import affinity, unary_union
 from shapely.geometry import LineString, Point, Polygon, box
 
 from esovg_drive.control import VehicleState, kinematic_step
@@ -1276,6 +1276,28 @@ def _ego_box_on(line: LineString, arc: float, margin: float) -> Polygon:
     return _box_polygon(p.x, p.y, heading, (EGO_LENGTH_M + margin) / 2, (EGO_WIDTH_M + margin) / 2)
 
 
+def _expected_zone_start(
+    path: np.ndarray, other_at, size: tuple[float, float], margin: float
+) -> float:
+    """The arc (to 1 mm) at which the ego's box on ``path`` first overlaps the union of the
+    other's boxes over the forecast instants 0.25, 0.5, ..., 3 s (shapely's boxes)."""
+    line = LineString(path)
+    way = unary_union([
+        _box_polygon(*other_at(t), (size[0] + margin) / 2, (size[1] + margin) / 2)
+        for t in np.arange(1, 13) * 0.25
+    ])  # fmt: skip
+    def meets(arc: float) -> bool:
+        return _ego_box_on(line, arc, margin).intersection(way).area > 1e-9
+
+    coarse = [arc for arc in np.arange(0.001, line.length, 0.05) if meets(arc)]
+    if not coarse:
+        return math.inf
+    for arc in np.arange(max(coarse[0] - 0.05, 0.001), coarse[0] + 0.001, 0.001):
+        if meets(arc):
+            return float(arc)
+    return float(coarse[0])
+
+
 def _expected_yield_gap(
     path: np.ndarray, other_at, size: tuple[float, float], margin: float, speed: float = 5.0
 ) -> float:
@@ -1314,36 +1336,63 @@ def test_a_standing_ego_yields_to_a_car_crossing_just_ahead() -> None:
         ego=(0.0, 0.0, 0.0, 0.0), others=[(15.0, -22.0, math.pi / 2, *CAR, 8.0)], ways=(CROSSING,)
     )
     blocking = _yield(world, STRAIGHT)
-    expected = _expected_yield_gap(
-        STRAIGHT, lambda t: (15.0, -22.0 + 8.0 * t, math.pi / 2), CAR, 0.6
-    )
-    assert math.isfinite(expected)
-    assert blocking.gap_m == pytest.approx(expected)
+    # They would meet (the ego's box overlaps the car's at one forecast instant) ...
+    car_at = lambda t: (15.0, -22.0 + 8.0 * t, math.pi / 2)  # noqa: E731
+    assert math.isfinite(_expected_yield_gap(STRAIGHT, car_at, CAR, 0.6))
+    # ... so the ego stops where its box would first meet the car's way (at any instant),
+    # found to zone_step_m.
+    start = _expected_zone_start(STRAIGHT, car_at, CAR, 0.6)
+    assert start - SpeedSettings().zone_step_m <= blocking.gap_m <= start
     assert blocking.closing_mps == 0.0
 
 
-def test_a_car_that_has_passed_is_not_yielded_to() -> None:
-    world = FakeWorld(
-        ego=(0.0, 0.0, 0.0, 0.0), others=[(15.0, 8.0, math.pi / 2, *CAR, 8.0)], ways=(CROSSING,)
-    )
-    assert _yield(world, STRAIGHT) == Blocking()
-    assert (
-        _expected_yield_gap(STRAIGHT, lambda t: (15.0, 8.0 + 8.0 * t, math.pi / 2), CAR, 0.6)
-        == math.inf
-    )
+def test_crossing_traffic_is_yielded_to_within_the_time_gap() -> None:
+    # The standing ego (assumed at 5 m/s) has its box on the crossing's way (x = 15) from
+    # about 2.2 s; the car (8 m/s north) has cleared the ego's lane by 1.5 s. They never
+    # meet at one instant, but the ego would be where the car was 0.75 s before.
+    car = (15.0, -7.9, math.pi / 2, *CAR, 8.0)
+    world = FakeWorld(ego=(0.0, 0.0, 0.0, 0.0), others=[car], ways=(CROSSING,))
+    car_at = lambda t: (15.0, -7.9 + 8.0 * t, math.pi / 2)  # noqa: E731
+    assert _expected_yield_gap(STRAIGHT, car_at, CAR, 0.6) == math.inf
+    for gap_s, yields in ((0.0, False), (0.5, False), (1.0, True)):
+        blocking = _yield(world, STRAIGHT, SpeedSettings(yield_time_gap_s=gap_s))
+        assert math.isfinite(blocking.gap_m) == yields, gap_s
 
 
-def test_a_crossing_conflict_too_close_to_stop_for_is_passed() -> None:
-    # The same crossing, the ego at 15 m/s: the conflict at about 15 x 1.25 m is inside
-    # its braking distance 15^2 / 10 = 22.5 m: it goes on.
+def test_the_stop_before_a_crossing_is_found_to_the_zone_step() -> None:
     world = FakeWorld(
-        ego=(0.0, 0.0, 0.0, 15.0), others=[(15.0, -10.0, math.pi / 2, *CAR, 8.0)], ways=(CROSSING,)
+        ego=(0.0, 0.0, 0.0, 0.0), others=[(15.0, -22.0, math.pi / 2, *CAR, 8.0)], ways=(CROSSING,)
     )
-    assert _yield(world, STRAIGHT) == Blocking()
-    # With a stronger brake (stopping in 15^2 / 40 = 5.6 m) it yields.
-    blocking = _yield(world, STRAIGHT, SpeedSettings(max_decel_mps2=20.0))
-    assert math.isfinite(blocking.gap_m)
-    assert blocking.closing_mps == 15.0
+    car_at = lambda t: (15.0, -22.0 + 8.0 * t, math.pi / 2)  # noqa: E731
+    start = _expected_zone_start(STRAIGHT, car_at, CAR, 0.6)
+    for step in (1.0, 0.3, 0.01):
+        gap = _yield(world, STRAIGHT, SpeedSettings(zone_step_m=step)).gap_m
+        assert start - step <= gap <= start
+
+
+def test_an_ego_braking_to_the_zone_keeps_its_stop_within_half_the_margin() -> None:
+    # At 5 m/s the ego stops in 2.5 m at 5 m/s^2. Placed so that the zone begins 0.25 m
+    # short of that (within half the 0.6 m margin), it still stops for a car timed to meet
+    # it on the crossing; 0.4 m short, it cannot, and goes on.
+    for short, yields in ((0.25, True), (0.4, False)):
+        x0 = 10.0
+        y0 = -8.0 * (15.0 - x0) / 5.0  # at 8 m/s, on the crossing when the ego is
+        car_at = lambda t, y0=y0: (15.0, y0 + 8.0 * t, math.pi / 2)  # noqa: E731
+        path = np.array([[0.0, 0.0], [60.0, 0.0]])
+        start = _expected_zone_start(path, car_at, CAR, 0.6)
+        x0 = start - (2.5 - short)
+        path = np.array([[x0, 0.0], [x0 + 60.0, 0.0]])
+        y0 = -8.0 * (15.0 - x0) / 5.0
+        world = FakeWorld(
+            ego=(x0, 0.0, 0.0, 5.0), others=[(15.0, y0, math.pi / 2, *CAR, 8.0)],
+            ways=(CROSSING,),
+        )
+        assert math.isfinite(_expected_yield_gap(path, lambda t, y0=y0: (15.0, y0 + 8.0 * t,
+                                                 math.pi / 2), CAR, 0.6))  # fmt: skip
+        blocking = _yield(world, path, SpeedSettings(zone_step_m=0.01))
+        assert math.isfinite(blocking.gap_m) == yields, short
+        if yields:
+            assert 2.5 - short - 0.01 <= blocking.gap_m <= 2.5 - short
 
 
 CUT_IN = np.array([[0.0, 0.0], [20.0, 4.0], [60.0, 4.0]])  # from lane 0 into lane 1
@@ -1426,7 +1475,13 @@ def test_the_ego_yields_when_any_branch_conflicts(car, trunk, safe: Way, conflic
         p, q = line.interpolate(start + 8.0 * t), line.interpolate(start + 8.0 * t - 1e-6)
         return p.x, p.y, math.atan2(p.y - q.y, p.x - q.x)
 
-    assert gaps["conflict"] == pytest.approx(_expected_yield_gap(STRAIGHT, along, CAR, 0.6))
+    meet = _expected_yield_gap(STRAIGHT, along, CAR, 0.6)
+    assert math.isfinite(meet)
+    if car[2] == 0.0:  # alongside: the stop is where the two would meet
+        assert gaps["conflict"] == pytest.approx(meet)
+    else:  # crossing: before where the ego's box first meets the car's way, to zone_step_m
+        zone = _expected_zone_start(STRAIGHT, along, CAR, 0.6)
+        assert zone - SpeedSettings().zone_step_m <= gaps["conflict"] <= zone
 
 
 def test_the_desired_speed_is_held_to_a_corner_of_the_path() -> None:
@@ -1662,21 +1717,6 @@ def test_the_settings_reference_in_the_docs_is_the_settings() -> None:
             assert f"`{stage}.{item.name}`" in table
 
 
-def _expected_zone_gap(path: np.ndarray, other_at, size, margin: float, speed: float = 5.0):
-    """The arc of the last forecast sample before the ego's box on ``path`` meets the union
-    of the other's boxes over the whole forecast (its way), shapely's boxes."""
-    times = np.arange(1, 13) * 0.25
-    way = shapely.union_all(
-        [_box_polygon(*other_at(t), (size[0] + margin) / 2, (size[1] + margin) / 2) for t in times]
-    )
-    line = LineString(path)
-    for i, t in enumerate(times):
-        ego = _ego_box_on(line, speed * t, margin)
-        if ego.intersection(way).area > 1e-9:
-            return speed * (t - 0.25) if i > 0 else 0.0
-    return math.inf
-
-
 def test_the_ego_stops_before_the_way_of_crossing_traffic_not_where_it_would_be_hit() -> None:
     # A slow car (3 m/s) crossing at x = 15 from 12.5 m south reaches the ego's lane at
     # about 3 s, when the ego (at 5 m/s assumed) would have its front across the car's way
@@ -1687,6 +1727,6 @@ def test_the_ego_stops_before_the_way_of_crossing_traffic_not_where_it_would_be_
     )
     blocking = _yield(world, STRAIGHT)
     meet = _expected_yield_gap(STRAIGHT, car_at, CAR, 0.6)
-    zone = _expected_zone_gap(STRAIGHT, car_at, CAR, 0.6)
+    zone = _expected_zone_start(STRAIGHT, car_at, CAR, 0.6)
     assert math.isfinite(meet) and zone < meet  # the case this test is about
-    assert blocking.gap_m == pytest.approx(zone)
+    assert zone - SpeedSettings().zone_step_m <= blocking.gap_m <= zone

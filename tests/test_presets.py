@@ -43,7 +43,7 @@ from esovg_drive.presets import (
 )
 
 REPO = Path(__file__).resolve().parent.parent
-ENVS = ["highway", "highway-dense", "merge", "roundabout", "roundabout-empty"]
+ENVS = sorted(path.stem for path in (REPO / "envs").glob("*.toml"))  # every shipped file
 AGENTS = ["esovg", "idm", "vg"]
 CLASS = 'class = "esovg_drive.agents:PlanningAgent"\n'
 
@@ -189,10 +189,8 @@ def test_resolve_preset_path() -> None:
 
 
 def test_unknown_name_lists_the_choices() -> None:
-    with error(
-        "unknown env preset 'hiway'; choose from: highway, highway-dense, merge, roundabout, "
-        "roundabout-empty"
-    ):
+    assert {"highway", "merge", "roundabout", "intersection", "two-way"} <= set(ENVS)
+    with error(f"unknown env preset 'hiway'; choose from: {', '.join(ENVS)}"):
         load_env_preset("hiway")
     with error("unknown agent preset 'esvog'; choose from: esovg, idm, vg"):
         load_agent_preset("esvog")

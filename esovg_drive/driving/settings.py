@@ -255,6 +255,17 @@ class SpeedSettings(_Checked):
         "The ego is assumed to go on at least this fast when checking whom to yield to (a waiting "
         'ego asks "may I go now?").',
     )
+    yield_time_gap_s: float = _num(
+        1.0,
+        "[0, inf)",
+        "Crossing traffic is yielded to when the ego's box, forecast along its path, would meet "
+        "the other's within this time of it (0: only at the same instant).",
+    )
+    zone_step_m: float = _num(
+        0.1,
+        "(0, inf)",
+        "Where the conflict zone of crossing traffic begins along the path is found to this.",
+    )
     beside_min_offset_m: float = _num(
         2.0,
         "[0, inf)",

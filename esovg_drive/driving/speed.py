@@ -125,10 +125,9 @@ def yield_point(
     standing obstacle on ``path``. The ego goes along the path at its speed, but at least
     ``yield_min_speed_mps``; the others along every branch of their lanes
     (:func:`~esovg_drive.driving.prediction.along_lanes`); both boxes grow by ``margin_m``.
-    For crossing traffic that the ego would meet, the stop is before the conflict zone:
-    the first point of the path whose box meets that vehicle's way at any instant (not
-    where the two would meet, which lies inside the zone, in the circulating lane); a
-    moving ego that can no longer stop before it (at its hardest braking) goes on. For a
+    For crossing traffic that the ego would meet within ``yield_time_gap_s`` (its box where
+    the other's is, that long before or after), the stop is before the conflict zone
+    (:func:`_zone_stop`); a moving ego that can no longer stop before it goes on. For a
     vehicle beside, the stop is where the two would meet: braking lets it by."""
     speed = float(percept.ego.speed[0])
     chosen, beside = _to_yield_to(percept, settings)
@@ -147,26 +146,80 @@ def yield_point(
         ego_pose[0][None], ego_pose[1][None], ego_size,
         poses[..., :2], poses[..., 2], other_size[owner][:, None, :],
     )  # fmt: skip
-    if not overlap.any():
+    gap_s = settings.yield_time_gap_s
+    meets = _meets_within(ego_pose, ego_size, poses, other_size[owner], times, gap_s)
+    if not meets.any():
         return Blocking()
-    stopping = max(speed, 0.0) ** 2 / (2.0 * settings.max_decel_mps2)
     gap = math.inf
-    crossing = np.flatnonzero(overlap.any(axis=1) & ~beside[owner])
+    crossing = np.flatnonzero(meets & ~beside[owner])
     if len(crossing):
-        # Stop before the conflict zone: the first sample of the ego's path where its box
-        # meets the way of a vehicle it would meet (at any of that vehicle's instants).
-        zone = boxes_overlap(
-            ego_pose[0][None, :, None], ego_pose[1][None, :, None], ego_size,
-            poses[crossing][:, None, :, :2], poses[crossing][:, None, :, 2],
-            other_size[owner[crossing]][:, None, None, :],
-        ).any(axis=(0, 2))  # fmt: skip
-        here = _last_clear(arc, zone)
-        if speed <= settings.moving_speed_mps or here >= stopping:
-            gap = here  # (one that can no longer stop before the zone goes on)
+        ways = (poses[crossing], other_size[owner[crossing]])
+        gap = _zone_stop(path, arc, ego_size, ways, speed, margin_m, settings)
     rows = overlap[beside[owner]]
     if rows.any():
         gap = min(gap, _last_clear(arc, rows.any(axis=0)))
     return Blocking() if math.isinf(gap) else Blocking(gap, max(speed, 0.0))
+
+
+def _meets_within(
+    ego_pose: tuple[FloatArray, FloatArray],
+    ego_size: FloatArray,
+    poses: FloatArray,
+    sizes: FloatArray,
+    times_s: FloatArray,
+    gap_s: float,
+) -> NDArray[np.bool_]:
+    """Per forecast row: whether the ego's box at some instant overlaps the other's box at
+    an instant at most ``gap_s`` before or after it (0: the same instant only)."""
+    near = np.abs(times_s[:, None] - times_s[None, :]) <= gap_s + 1e-9
+    i, j = np.nonzero(near)
+    hit = boxes_overlap(
+        ego_pose[0][i][None], ego_pose[1][i][None], ego_size,
+        poses[:, j, :2], poses[:, j, 2], sizes[:, None, :],
+    )  # fmt: skip
+    return hit.any(axis=1)  # type: ignore[no-any-return]
+
+
+def _in_zone(
+    path: FloatArray, arc_m: FloatArray, ego_size: FloatArray, ways: tuple[FloatArray, FloatArray]
+) -> NDArray[np.bool_]:
+    """Whether the ego's box at each of ``arc_m`` along ``path`` meets any of ``ways``
+    (``(R, T, 3)`` poses and ``(R, 2)`` sizes of other vehicles) at any of their instants."""
+    pose = _ego_along(path, arc_m)
+    assert pose is not None
+    poses, size = ways
+    return boxes_overlap(  # type: ignore[no-any-return]
+        pose[0][None, :, None], pose[1][None, :, None], ego_size,
+        poses[:, None, :, :2], poses[:, None, :, 2], size[:, None, None, :],
+    ).any(axis=(0, 2))  # fmt: skip
+
+
+def _zone_stop(
+    path: FloatArray,
+    arc_m: FloatArray,
+    ego_size: FloatArray,
+    ways: tuple[FloatArray, FloatArray],
+    speed_mps: float,
+    margin_m: float,
+    settings: SpeedSettings,
+) -> float:
+    """Where to stop before the conflict zone of crossing traffic the ego would meet: the
+    last point of the path (to ``zone_step_m``) whose box meets no vehicle's way at any
+    instant. ``inf`` (go on) for a moving ego that cannot stop within half of ``margin_m``
+    past it at its hardest braking (both boxes are grown by the margin: half of it is kept)."""
+    zone = _in_zone(path, arc_m, ego_size, ways)
+    if not zone.any():
+        return math.inf
+    first = int(np.argmax(zone))
+    lo = float(arc_m[first - 1]) if first > 0 else 0.0
+    steps = max(2, math.ceil((float(arc_m[first]) - lo) / settings.zone_step_m) + 1)
+    fine = np.linspace(lo, float(arc_m[first]), steps)
+    here = _last_clear(fine, _in_zone(path, fine, ego_size, ways))
+    here = lo if math.isinf(here) else here
+    stopping = max(speed_mps, 0.0) ** 2 / (2.0 * settings.max_decel_mps2)
+    if speed_mps <= settings.moving_speed_mps or here + 0.5 * margin_m >= stopping:
+        return here
+    return math.inf
 
 
 def _last_clear(arc: FloatArray, hit: NDArray[np.bool_]) -> float:
