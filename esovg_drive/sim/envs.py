@@ -1,6 +1,7 @@
 """Gymnasium environments on highway-env scenarios, made for replanning agents.
 
-Shared by all three: the ego is a plain kinematic vehicle driven by continuous
+Shared by all three (and by the five of :mod:`esovg_drive.sim.scenarios`: intersection,
+exit, racetrack, two-way, u-turn): the ego is a plain kinematic vehicle driven by continuous
 ``[acceleration, steering]`` actions at the simulation frequency (15 Hz), so an agent
 replans every simulation step; collisions and leaving the road end an episode; and
 :meth:`planning_scene` gives, in the world frame, what a planner needs.
@@ -97,7 +98,7 @@ EXTRA_CONFIG = {
 
 
 class _ReplanningMixin:
-    """Behaviour shared by the three environments (see the module docstring)."""
+    """Behaviour shared by the environments (see the module docstring)."""
 
     config: dict[str, Any]
     road: Any

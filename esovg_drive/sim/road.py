@@ -140,17 +140,24 @@ def route_lane_index(
     lanes that hold ``position`` (within half their width, from ``LANE_ENTRY_M`` before
     their start, where highway-env's junctions leave gaps, to their end), the one nearest
     in position and heading (``lane.distance_with_heading``; the first in route order on
-    ties) is returned.
+    ties) is returned. Where ``closest`` runs against the ego (more than 90 degrees off its
+    heading: the ego is in an oncoming lane of another road, as when it cuts into the
+    opposite lane before an intersection's left turn), a route lane holds it within one and
+    a half of its widths: the lane the ego has borrowed the next lane from, so that its
+    route does not turn back.
     """
     roads = list(itertools.pairwise(route))
     if not roads or (closest[0], closest[1]) in roads:
         return closest
     point = np.asarray(position, dtype=float)
+    near = network.get_lane(closest)
+    against = abs(near.local_angle(heading, near.local_coordinates(point)[0])) > np.pi / 2
+    reach = 1.5 if against else 0.5  # lane widths from the centre line
     best: tuple[float, LaneIndex] | None = None
     for _from, _to in roads:
         for k, lane in enumerate(network.graph.get(_from, {}).get(_to, ())):
             s, r = lane.local_coordinates(point)
-            if not (-LANE_ENTRY_M <= s <= lane.length and abs(r) <= 0.5 * lane.width_at(s)):
+            if not (-LANE_ENTRY_M <= s <= lane.length and abs(r) <= reach * lane.width_at(s)):
                 continue  # (not ``lane.on_lane``: that holds a lane 5 m past its end, too)
             cost = float(lane.distance_with_heading(point, heading))
             if best is None or cost < best[0]:
@@ -252,24 +259,26 @@ def lane_centerline(
     s, _ = lane.local_coordinates(position)
     s = max(float(s), 0.0)
     index = lane_index
-    points = []
+    points: list[FloatArray] = []
     left = float(distance_m)
-    while left > 0:
-        end = min(float(lane.length), s + left)
+    if left <= 0:
+        return np.asarray(points, dtype=float)
+    while True:
+        # Whether the stretch ends on this lane (decided once: subtracting what is left
+        # could leave a rounding error of 1e-15 m, which would jump to the lane's end).
+        final = s + left <= float(lane.length)
+        end = s + left if final else float(lane.length)
         if type(lane) is StraightLane:
             if end > s:
                 points.append(lane.position(s, 0.0))
         else:
             for x in np.arange(s, end, step_m):
                 points.append(lane.position(float(x), 0.0))
-        left -= end - s
-        if left <= 0:
-            points.append(lane.position(end, 0.0))
-            break
-        nxt = _next_lane(network, index, route)
+        nxt = None if final else _next_lane(network, index, route)
         if nxt is None:
             points.append(lane.position(end, 0.0))
             break
+        left = max(left - (end - s), 0.0)
         index, lane, s = nxt, network.get_lane(nxt), 0.0
     return np.asarray(points, dtype=float)
 
@@ -317,11 +326,12 @@ def lane_branches(
     while stack and len(out) < max_branches:
         (_from, _to, _id), s, left, points = stack.pop()
         lane = network.get_lane((_from, _to, _id))
-        end = min(float(lane.length), s + left)
+        final = s + left <= float(lane.length)  # (see lane_centerline)
+        end = s + left if final else float(lane.length)
         points = points + _centre_points(lane, s, end, step_m)
-        left -= end - s
+        left = max(left - (end - s), 0.0)
         successors = network.graph.get(_to, {})
-        if left <= 0 or not successors:
+        if final or not successors:
             out.append(np.asarray(points, dtype=float))
             continue
         for nxt in sorted(successors, reverse=True):
