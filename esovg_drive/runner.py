@@ -23,48 +23,38 @@ in this process, on local worker processes or on Ray (``workers``, ``backend``; 
 :mod:`esovg_drive.backends`): rows are written in episode order. On worker processes an
 episode past ``episode_timeout_s``, or whose worker dies, is a failed row too, and a new
 worker takes over.
+
+This module holds the episode loop, its rows and :func:`run`; the checks before a run are in
+:mod:`esovg_drive.run_checks`, the output folder (earlier results, resuming) in
+:mod:`esovg_drive.run_folder` and the progress bar in :mod:`esovg_drive.progress`.
 """
 
 from __future__ import annotations
 
-import contextlib
-import csv
-import io
-import json
 import math
 import multiprocessing
-import os
-import sys
-import threading
 import time
-from array import array
-from collections.abc import Callable, Iterator, Mapping, Sequence
+from collections.abc import Callable, Iterator, Mapping
 from dataclasses import dataclass
 from datetime import UTC, datetime
 from pathlib import Path
 from typing import Any, Protocol
 
 import numpy as np
-from tqdm import tqdm
 
-from esovg_drive.bench.records import (
-    OutputError,
-    RowWriter,
-    check_output_dir,
-    earlier_results,
-    earlier_results_error,
-    machine_header,
-    remove_files,
-    set_duration,
-    write_json_atomic,
-)
-from esovg_drive.presets import (
-    AgentPreset,
-    EnvPreset,
-    check_env_config,
-    preset_record,
-    unknown_env_id,
-)
+from esovg_drive.bench.records import RowWriter, machine_header, set_duration, write_json_atomic
+from esovg_drive.presets import AgentPreset, EnvPreset, preset_record
+from esovg_drive.progress import _Progress, _Totals
+from esovg_drive.run_checks import BuildError as BuildError
+from esovg_drive.run_checks import _check_run_args, preflight
+from esovg_drive.run_checks import check_env_preset as check_env_preset
+from esovg_drive.run_checks import episode_limit as episode_limit
+from esovg_drive.run_checks import make_env as make_env
+from esovg_drive.run_folder import RESULT_PATTERNS as RESULT_PATTERNS
+from esovg_drive.run_folder import RESUME_KEYS as RESUME_KEYS
+from esovg_drive.run_folder import ResumeError as ResumeError
+from esovg_drive.run_folder import _check_folder, _open_folder
+from esovg_drive.run_folder import complete_rows as complete_rows
 
 EPISODE_FIELDS = (
     "episode", "seed", "steps", "crashed", "offroad", "terminated", "truncated", "failed",
@@ -86,9 +76,6 @@ TIMING_FIELDS = frozenset(
      "search_ms", "validate_ms", "control_ms", "plan_p50_ms", "plan_p99_ms", "plan_max_ms",
      "env_step_p50_ms"}
 )  # fmt: skip
-#: What a run leaves in its folder (globs relative to it): an ``--out`` holding any of them
-#: holds an earlier run.
-RESULT_PATTERNS = ("episodes.csv", "steps.csv", "run.json", "snapshots/ep*_step*.png")
 #: Decimals of the real numbers written to the CSVs: wall-clock times (``*_ms``) to 0.1 us,
 #: every other real number (s, m, m/s, rad, degrees, means) to 6 decimals.
 MS_DECIMALS, DECIMALS = 4, 6
@@ -127,115 +114,6 @@ class ObserverFactory(Protocol):
 
     def __call__(self, out: Path, episode: int) -> StepObserver:
         """The observer of ``episode`` of a run writing into ``out``."""
-
-
-def make_env(preset: EnvPreset, render_mode: str | None = None) -> Any:
-    """``gymnasium.make`` the preset's environment with its config."""
-    import gymnasium as gym
-
-    import esovg_drive  # noqa: F401  (registers the esovg_drive/* ids)
-
-    return gym.make(preset.id, config=dict(preset.config), render_mode=render_mode)
-
-
-class BuildError(ValueError):
-    """An env or agent preset whose environment or agent cannot be built; the message
-    names the preset and the exception (one line)."""
-
-
-def _scenario_class(entry_point: Any) -> Any:
-    """The class (or callable) behind a gymnasium entry point, or None if it does not load."""
-    if not isinstance(entry_point, str):
-        return entry_point
-    from gymnasium.envs.registration import load_env_creator
-
-    try:
-        return load_env_creator(entry_point)
-    except Exception:  # the build in preflight() reports it
-        return None
-
-
-def check_env_preset(preset: EnvPreset) -> None:
-    """Check the preset's ``id`` against gymnasium's registry and the top-level keys of its
-    ``[config]`` against its scenario's ``default_config()`` (imports gymnasium and
-    highway-env, which registers its own ids).
-
-    Raises
-    ------
-    PresetError
-        Naming the file and ``id`` or ``config.<key>``, with the closest valid names.
-    """
-    import gymnasium as gym
-
-    import esovg_drive  # noqa: F401  (registers the esovg_drive/* ids)
-
-    with contextlib.suppress(ImportError):
-        import highway_env  # noqa: F401  (registers highway-v0 and the others)
-    try:
-        spec = gym.spec(preset.id)
-    except gym.error.Error as exc:
-        raise unknown_env_id(preset, list(gym.registry), str(exc)) from None
-    cls = _scenario_class(spec.entry_point)
-    defaults = getattr(cls, "default_config", None)
-    if callable(defaults):
-        keys = defaults()
-        if isinstance(keys, Mapping):
-            name = getattr(cls, "__name__", str(spec.entry_point))
-            check_env_config(preset, keys, f"{name}.default_config() ({preset.id})")
-
-
-def episode_limit(env: Any, max_steps: int | None) -> int | None:
-    """Steps an episode of ``env`` lasts at most: ``max_steps``, or the env's ``duration``
-    times its policy frequency, whichever is smaller (None when neither is known)."""
-    config = getattr(env.unwrapped, "config", None) or {}
-    limits = [] if max_steps is None else [int(max_steps)]
-    with contextlib.suppress(KeyError, TypeError, ValueError):
-        limits.append(round(float(config["duration"]) * float(config["policy_frequency"])))
-    return min(limits) if limits else None
-
-
-def preflight(
-    env_preset: EnvPreset,
-    agent_preset: AgentPreset,
-    seed: int,
-    max_steps: int | None = None,
-    render_mode: str | None = None,
-) -> int | None:
-    """Check the env preset (:func:`check_env_preset`), make its env and reset it with
-    ``seed`` and build the agent, here and once, then close the env; return the step
-    limit of an episode (:func:`episode_limit`).
-
-    Raises
-    ------
-    PresetError
-        From :func:`check_env_preset`.
-    BuildError
-        ``env preset NAME: could not build the environment: TypeError: ...`` (or the agent).
-    """
-    from esovg_drive.agents import make_agent
-    from esovg_drive.backends import exception_message as one_line
-
-    check_env_preset(env_preset)
-    env = None
-    try:
-        env = make_env(env_preset, render_mode)
-        env.reset(seed=seed)
-        limit = episode_limit(env, max_steps)
-    except Exception as exc:
-        raise BuildError(
-            f"env preset {env_preset.name}: could not build the environment: {one_line(exc)}"
-        ) from exc
-    finally:
-        if env is not None:
-            with contextlib.suppress(Exception):
-                env.close()
-    try:
-        make_agent(agent_preset)
-    except Exception as exc:
-        raise BuildError(
-            f"agent preset {agent_preset.name}: could not build the agent: {one_line(exc)}"
-        ) from exc
-    return limit
 
 
 @dataclass(frozen=True)
@@ -397,14 +275,24 @@ def _episode_loop(
             on_step(episode, k)
         k += 1
     row = _episode_row(episode, seed, steps, timings, u, (terminated, truncated))
+    _set_outcome(row, info, len(steps) * dt_s, distance, planning)
+    return EpisodeResult(row, steps)
+
+
+def _set_outcome(
+    row: dict[str, Any], info: Mapping[str, Any], duration_s: float, distance_m: float,
+    planning: bool,
+) -> None:  # fmt: skip
+    """Complete the ``episodes.csv`` row of an episode that lasted ``duration_s`` (simulated)
+    from the env's last ``info``: success, time to the goal, crashed traffic; its distance;
+    ``n_no_path`` left empty for an agent that does not plan."""
     if not planning:
         row["n_no_path"] = ""
     success = bool(info.get("success", False)) and not (row["crashed"] or row["offroad"])
     row["success"] = success
-    row["time_to_goal_s"] = round(len(steps) * dt_s, 6) if success else math.nan
+    row["time_to_goal_s"] = round(duration_s, 6) if success else math.nan
     row["traffic_crashed"] = int(info.get("traffic_crashed", 0))
-    row["distance_m"] = distance
-    return EpisodeResult(row, steps)
+    row["distance_m"] = distance_m
 
 
 def _episode_row(
@@ -501,312 +389,6 @@ class RunSummary:
             f"| {self.env_step_p50_ms:.2f} | {self.plan_p99_over_env_p50:.3f} | {self.n_no_path} |",
         ]
         return "\n".join(lines)
-
-
-class ResumeError(ValueError):
-    """A run that cannot be resumed into its folder; the message says what differs."""
-
-
-#: Settings in run.json that a resumed run must share with the run it continues.
-RESUME_KEYS = ("env", "agent", "seed", "max_steps")
-
-
-def _differences(old: Any, new: Any, prefix: str) -> list[str]:
-    """Dotted keys under ``prefix`` whose values differ."""
-    if isinstance(old, dict) and isinstance(new, dict):
-        keys = list(old) + [k for k in new if k not in old]
-        found: list[str] = []
-        for key in keys:
-            found += _differences(old.get(key), new.get(key), f"{prefix}.{key}")
-        return found
-    return [] if old == new else [prefix]
-
-
-def _check_resumable(record_path: Path, settings: dict[str, Any]) -> None:
-    try:
-        old = json.loads(record_path.read_text())["settings"]
-    except (OSError, ValueError, KeyError, TypeError) as exc:
-        raise ResumeError(f"resume: cannot read the settings of {record_path}: {exc}") from exc
-    new = json.loads(json.dumps(settings, default=str))
-    found: list[str] = []
-    for key in RESUME_KEYS:
-        keys = _differences(old.get(key), new.get(key), key)
-        if keys == [key]:
-            found.append(f"{key} ({old.get(key)!r} in run.json, {new.get(key)!r} now)")
-        elif keys:
-            found.append(f"{key} ({', '.join(keys)})")
-    if found:
-        raise ResumeError(
-            f"resume: {record_path} was written with other settings: "
-            + "; ".join(found)
-            + " differ (use another --out, or run without --resume to start over)"
-        )
-
-
-def complete_rows(path: Path, fields: tuple[str, ...]) -> list[dict[str, str]]:
-    """The whole rows of a CSV written by :class:`RowWriter`: a torn last line is dropped.
-
-    Raises :class:`ResumeError` when the file's header is not ``fields``.
-    """
-    if not path.exists():
-        return []
-    with path.open(newline="") as f:
-        text = f.read()
-    text = text[: text.rfind("\n") + 1]  # a row is whole only with its line end
-    rows: list[dict[str, str]] = []
-    reader = csv.reader(io.StringIO(text, newline=""))
-    try:
-        header = next(reader, None)
-        if header is None:
-            return rows
-        if header != list(fields):
-            missing = [f for f in fields if f not in header]
-            extra = [f for f in header if f not in fields]
-            what = "; ".join(
-                f"{label} {', '.join(names)}"
-                for label, names in (("lacks", missing), ("has unknown", extra))
-                if names
-            )
-            raise ResumeError(
-                f"resume: {path}: its columns are not those of this version "
-                f"({what or 'in another order'}); an older run cannot be continued "
-                "(use another --out, or run without --resume to start over)"
-            )
-        for values in reader:
-            if len(values) != len(fields):
-                break
-            rows.append(dict(zip(fields, values, strict=True)))
-    except csv.Error:
-        pass  # a torn quoted field: keep the rows before it
-    return rows
-
-
-def _write_rows_atomic(path: Path, fields: tuple[str, ...], rows: list[dict[str, str]]) -> None:
-    tmp = path.with_suffix(path.suffix + ".tmp")
-    with tmp.open("w", newline="") as f:
-        writer = csv.DictWriter(f, fieldnames=list(fields))
-        writer.writeheader()
-        writer.writerows(rows)
-        f.flush()
-        os.fsync(f.fileno())
-    os.replace(tmp, path)
-
-
-def _recover(out: Path) -> tuple[list[dict[str, str]], list[dict[str, str]]]:
-    """Keep the finished episodes in ``out`` (rewritten whole); return their rows."""
-    episodes: list[dict[str, str]] = []
-    seen: set[int] = set()
-    for row in complete_rows(out / "episodes.csv", EPISODE_FIELDS):
-        try:
-            episode = int(row["episode"])
-        except ValueError:
-            break
-        if episode not in seen:
-            seen.add(episode)
-            episodes.append(row)
-    # steps are written before their episode's row: those of unfinished episodes go
-    steps = [s for s in complete_rows(out / "steps.csv", STEP_FIELDS) if _int(s["episode"]) in seen]
-    _write_rows_atomic(out / "episodes.csv", EPISODE_FIELDS, episodes)
-    _write_rows_atomic(out / "steps.csv", STEP_FIELDS, steps)
-    return episodes, steps
-
-
-def _int(text: str) -> int | None:
-    try:
-        return int(text)
-    except ValueError:
-        return None
-
-
-def _flag(value: Any) -> bool:
-    return value is True or value == "True"
-
-
-class _Totals:
-    """Running aggregates of a run's rows (written values or their CSV strings)."""
-
-    def __init__(self) -> None:
-        self.plan_ms = array("d")
-        self.env_ms = array("d")
-        self.speeds = array("d")
-        self.lat_accel = array("d")  # |lateral acceleration| of every step, m/s^2
-        self.times_to_goal = array("d")
-        self.episodes = self.failed = self.crashed = self.offroad = self.no_path = 0
-        self.succeeded = 0
-
-    def add_steps(self, steps: list[dict[str, Any]]) -> None:
-        self.plan_ms.extend(float(s["plan_ms"]) for s in steps)
-        self.env_ms.extend(float(s["env_step_ms"]) for s in steps)
-        self.lat_accel.extend(abs(float(s["lateral_accel_mps2"])) for s in steps)
-
-    def add_row(self, row: dict[str, Any]) -> None:
-        self.episodes += 1
-        if _flag(row["failed"]):
-            self.failed += 1
-            return
-        self.speeds.append(float(row["mean_speed_mps"]))
-        self.crashed += int(_flag(row["crashed"]))
-        self.offroad += int(_flag(row["offroad"]))
-        self.no_path += int(row["n_no_path"] or 0)  # empty: an agent that does not plan
-        if _flag(row["success"]):
-            self.succeeded += 1
-            self.times_to_goal.append(float(row["time_to_goal_s"]))
-
-
-def _check_run_args(
-    workers: int, backend: str, address: str | None, episode_timeout_s: float | None
-) -> None:
-    from esovg_drive.backends import BACKENDS, BackendError
-
-    if isinstance(workers, bool) or not isinstance(workers, int) or workers < 1:
-        raise ValueError(f"workers: must be an integer of at least 1, got {workers!r}")
-    if backend not in BACKENDS:
-        choices = ", ".join(BACKENDS)
-        raise BackendError(f"backend: expected one of {choices}, got {backend!r}")
-    if address is not None and backend != "ray":
-        raise BackendError(f"address: only the ray backend joins a cluster, got {backend!r}")
-    if episode_timeout_s is not None and not (
-        isinstance(episode_timeout_s, int | float)
-        and not isinstance(episode_timeout_s, bool)
-        and math.isfinite(episode_timeout_s)
-        and episode_timeout_s > 0
-    ):
-        raise ValueError(
-            f"episode_timeout_s: must be a positive number of seconds, got {episode_timeout_s!r}"
-        )
-
-
-def _check_run(
-    out: Path,
-    episodes: int,
-    seed: int,
-    scale: tuple[int, str, str | None, float | None],
-    resume: bool,
-    exist_ok: bool,
-) -> list[Path]:
-    """Check :func:`run`'s arguments and its folder before anything runs; return the
-    earlier results in ``out`` (which a fresh start deletes)."""
-    workers, backend, address, episode_timeout_s = scale
-    if isinstance(episodes, bool) or not isinstance(episodes, int) or episodes < 1:
-        raise ValueError(f"episodes: must be at least 1, got {episodes!r}")
-    if isinstance(seed, bool) or not isinstance(seed, int) or seed < 0:
-        raise ValueError(f"seed: must be an integer of at least 0, got {seed!r}")
-    _check_run_args(workers, backend, address, episode_timeout_s)
-    if backend == "ray":
-        from esovg_drive.backends import require_ray
-
-        require_ray()
-    check_output_dir(out)
-    found = earlier_results(out, RESULT_PATTERNS)
-    if found and not resume and not exist_ok:
-        raise earlier_results_error(out, found, resume=True)
-    return found
-
-
-def _open_folder(
-    out: Path, settings: dict[str, Any], episodes: int, resume: bool, found: list[Path]
-) -> tuple[list[dict[str, str]], list[dict[str, str]], set[int]]:
-    """Make ``out``; with ``resume``, check its run and keep its finished episodes (their
-    rows, step rows and indices), else delete the earlier results ``found`` in it."""
-    try:
-        out.mkdir(parents=True, exist_ok=True)
-    except OSError as exc:
-        raise OutputError(f"--out: cannot make {out}: {exc.strerror or exc}") from exc
-    record_path = out / "run.json"
-    kept_rows: list[dict[str, str]] = []
-    kept_steps: list[dict[str, str]] = []
-    if resume and record_path.exists():
-        _check_resumable(record_path, settings)
-        kept_rows, kept_steps = _recover(out)
-    else:
-        remove_files(found)
-    done = {int(row["episode"]) for row in kept_rows}
-    if done and max(done) >= episodes:
-        raise ResumeError(
-            f"--episodes: {out} already holds episode {max(done)}, so --resume needs "
-            f"--episodes {max(done) + 1} or more (got {episodes})"
-        )
-    settings["n_resumed"] = len(done)
-    return kept_rows, kept_steps, done
-
-
-class _Progress:
-    """The run's progress bar, on stderr: the steps played out of every episode's step
-    limit, advanced per step where the backend reports steps (this process, local worker
-    processes) and per episode on Ray, with the episodes done, failed and crashed in its
-    postfix (without a known step limit it counts episodes). A failed episode gets one
-    line on stderr, with or without the bar."""
-
-    def __init__(
-        self, enabled: bool, label: str, episodes: int, limit: int | None, totals: _Totals
-    ) -> None:
-        self.limit = limit
-        self.episodes = episodes
-        self.per_step = enabled and limit is not None
-        """Whether steps are counted (else the bar moves as episodes end)."""
-        self.n_done, self.failed, self.crashed = totals.episodes, totals.failed, totals.crashed
-        per = limit or 1
-        self.bar = tqdm(
-            total=episodes * per,
-            initial=self.n_done * per,
-            desc=label,
-            unit="step" if limit else "episode",
-            disable=not enabled,
-        )
-        self._seen: dict[int, int] = {}
-        self._ended: set[int] = set()
-        self._lock = threading.Lock()
-
-    def step(self, episode: int, step: int) -> None:
-        """``episode`` has played ``step + 1`` steps."""
-        if not self.per_step or episode in self._ended:
-            return
-        n = min(step + 1, self.limit or 0)
-        with self._lock:
-            seen = self._seen.get(episode, 0)
-            if n > seen and episode not in self._ended:
-                self._seen[episode] = n
-                self.bar.update(n - seen)
-
-    def end(self, result: EpisodeResult) -> None:
-        """An episode ended: the rest of its step limit is counted, and a failure said."""
-        row = result.row
-        episode = int(row["episode"])
-        failed = _flag(row["failed"])
-        with self._lock:
-            self._ended.add(episode)
-            self.bar.update((self.limit or 1) - self._seen.pop(episode, 0))
-            self.n_done += 1
-            self.failed += int(failed)
-            self.crashed += int(_flag(row["crashed"]))
-            done = {"episodes": f"{self.n_done}/{self.episodes}", "failed": self.failed}
-            self.bar.set_postfix({**done, "crashed": self.crashed})
-            if failed:
-                line = f"episode {episode} (seed {row['seed']}) failed: {row['error']}"
-                tqdm.write(line, file=sys.stderr)
-
-    def watch(self, counts: Any, episodes: Sequence[int], every_s: float = 0.25) -> Any:
-        """Follow ``counts`` (steps played per episode, written by the worker processes)
-        from a thread every ``every_s``; returns the function that stops it."""
-        stop = threading.Event()
-
-        def poll() -> None:
-            while not stop.wait(every_s):
-                for i in episodes:
-                    if counts[i] and i not in self._ended:
-                        self.step(i, counts[i] - 1)
-
-        thread = threading.Thread(target=poll, name="esovg-progress", daemon=True)
-        thread.start()
-
-        def halt() -> None:
-            stop.set()
-            thread.join()
-
-        return halt
-
-    def close(self) -> None:
-        self.bar.close()
 
 
 def _results(
@@ -978,20 +560,14 @@ def run(
 
     started, clock = datetime.now(UTC), time.perf_counter()
     scale = (workers, backend, address, episode_timeout_s)
-    found = _check_run(out, episodes, seed, scale, resume, exist_ok)
+    _check_run_args(episodes, seed, scale)
+    found = _check_folder(out, resume, exist_ok)
     cap = max_steps if max_steps is not None else env_preset.max_steps
     render_mode = observer.render_mode if observer is not None else None
     limit = preflight(env_preset, agent_preset, seed, cap, render_mode)
     in_process = backend == "local" and workers == 1 and episode_timeout_s is None
     settings = _settings(env_preset, agent_preset, (episodes, seed, cap), scale, in_process)
-    kept_rows, kept_steps, done = _open_folder(out, settings, episodes, resume, found)
-    header = machine_header(settings, ("gymnasium", "highway-env"), started=started)
-    write_json_atomic(out / "run.json", header)
-    totals = _Totals()
-    totals.add_steps(kept_steps)
-    for row in kept_rows:
-        totals.add_row(row)
-    del kept_steps
+    header, totals, done = _open_run(out, settings, episodes, resume, found, started)
     todo = [i for i in range(episodes) if i not in done]
     jobs = [
         EpisodeJob(env_preset, agent_preset, i, seed + i, cap, out, observer, episode_timeout_s)
@@ -1008,6 +584,23 @@ def run(
     write_json_atomic(out / "run.json", set_duration(header, time.perf_counter() - clock))
     n_workers = 1 if in_process else int(info["workers"])
     return _summary(out, totals, n_workers, backend, len(done))
+
+
+def _open_run(
+    out: Path, settings: dict[str, Any], episodes: int, resume: bool, found: list[Path],
+    started: datetime,
+) -> tuple[dict[str, Any], _Totals, set[int]]:  # fmt: skip
+    """Open ``out`` (:func:`~esovg_drive.run_folder._open_folder`), write the header of its
+    ``run.json`` and count the finished episodes it keeps; return the header, the totals and
+    the kept episodes."""
+    kept_rows, kept_steps, done = _open_folder(out, settings, episodes, resume, found)
+    header = machine_header(settings, ("gymnasium", "highway-env"), started=started)
+    write_json_atomic(out / "run.json", header)
+    totals = _Totals()
+    totals.add_steps(kept_steps)
+    for row in kept_rows:
+        totals.add_row(row)
+    return header, totals, done
 
 
 def _play_here(jobs: list[Any], worker: Any) -> Iterator[EpisodeResult]:

@@ -10,7 +10,7 @@ from typing import Any
 
 import pytest
 
-import esovg_drive.cli as cli
+import esovg_drive.cli_bench as cli_bench
 from esovg_drive.bench.sim import (
     FIELDS,
     PAIR_FIELDS,
@@ -345,8 +345,8 @@ def test_cli_bench_runs_static_and_sim(
 
         return run
 
-    monkeypatch.setattr(cli, "_run_static", fake("static", 0))
-    monkeypatch.setattr(cli, "_run_sim", fake("sim", 1))
+    monkeypatch.setattr(cli_bench, "_run_static", fake("static", 0))
+    monkeypatch.setattr(cli_bench, "_run_sim", fake("sim", 1))
     code = main(["bench", "--out", str(tmp_path), "--no-progress", *extra])
     assert code == 1  # the worse of the two
     assert seen == [

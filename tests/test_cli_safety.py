@@ -121,11 +121,11 @@ def test_benchmarks_refuse_an_out_holding_earlier_results(
 
 
 def test_bench_refuses_before_either_benchmark_runs(tmp_path: Path, monkeypatch, capsys) -> None:
-    from esovg_drive import cli
+    from esovg_drive import cli_bench
 
     ran: list[str] = []
-    monkeypatch.setattr(cli, "_run_static", lambda args: ran.append("static") or 0)
-    monkeypatch.setattr(cli, "_run_sim", lambda args: ran.append("sim") or 0)
+    monkeypatch.setattr(cli_bench, "_run_static", lambda args: ran.append("static") or 0)
+    monkeypatch.setattr(cli_bench, "_run_sim", lambda args: ran.append("sim") or 0)
     (tmp_path / "sim").mkdir()
     (tmp_path / "sim" / "sim.csv").write_text("earlier")
     assert main(["bench", "--out", str(tmp_path), "--no-progress"]) == 2
