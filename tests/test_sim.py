@@ -504,3 +504,30 @@ def test_rgb_array_rendering_is_not_blank(env_id: str) -> None:
     assert min(frame.shape[:2]) > 10
     assert len(np.unique(frame.reshape(-1, 3), axis=0)) > 2
     env.close()
+
+
+@pytest.mark.parametrize("env_id", ["esovg_drive/Merge-v0", "esovg_drive/Roundabout-v0"])
+def test_a_lane_path_that_ends_on_its_lane_stays_on_it(env_id: str) -> None:
+    # A centre line ahead that ends on the lane it starts on (a nanometre short of the
+    # lane's end, or well within it) is that lane's alone and ends as far along it as asked (in the
+    # lane's own coordinate, which on a sine lane is not the arc length): it never jumps to
+    # the next lane's start. Starts at every metre of every route lane.
+    from esovg_drive.sim.road import lane_centerline
+
+    env = gym.make(env_id)
+    env.reset(seed=0)
+    u = env.unwrapped
+    network, route = u.road.network, u.config["route"]
+    for _from, _to in itertools.pairwise(route):
+        for k, lane in enumerate(network.graph[_from][_to]):
+            for s in np.arange(0.0, lane.length, 1.0):
+                position = lane.position(float(s), 0.0)
+                to_end = float(lane.length) - float(s)
+                for distance in (to_end - 1e-9, min(7.3, to_end - 1e-9), min(0.1, to_end)):
+                    line = lane_centerline(network, (_from, _to, k), position, distance, route)
+                    end, _ = lane.local_coordinates(line[-1])
+                    assert end == pytest.approx(s + distance, abs=1e-6), (_from, _to, k, s)
+                    for point in line:
+                        along, across = lane.local_coordinates(point)
+                        assert abs(across) < 1e-6 and -1e-6 <= along <= lane.length + 1e-6
+    env.close()
