@@ -77,6 +77,7 @@ def _recording_from_args(args: argparse.Namespace, max_steps: int | None) -> Any
             "--video-format mp4 needs ffmpeg on PATH, which was not found; "
             "use --video-format gif (the default) or install ffmpeg"
         )
+    _check_video_dir(args)
     return Recording(
         snapshots=args.snapshots,
         video_dir=args.video,
@@ -84,6 +85,28 @@ def _recording_from_args(args: argparse.Namespace, max_steps: int | None) -> Any
         fps=fps,
         max_steps=max_steps,
     )
+
+
+VIDEO_RESULTS = ("episode_*.gif", "episode_*.mp4")
+
+
+def _check_video_dir(args: argparse.Namespace) -> None:
+    """``--video DIR`` holding earlier episodes' videos is refused without ``--resume`` (new
+    episodes add theirs) or ``--overwrite`` (the earlier ones are deleted first)."""
+    from esovg_drive.bench.records import (
+        check_output_dir,
+        earlier_results,
+        earlier_results_error,
+        remove_files,
+    )
+
+    video = Path(args.video)
+    check_output_dir(video, "--video")
+    found = earlier_results(video, VIDEO_RESULTS)
+    if found and not (args.resume or args.overwrite):
+        raise earlier_results_error(video, found, "--video", resume=True)
+    if found and args.overwrite:
+        remove_files(found)
 
 
 def _recording_note(recording: Any, agent_preset: Any) -> str | None:

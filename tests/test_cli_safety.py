@@ -91,6 +91,22 @@ def test_overwrite_replaces_the_earlier_run(earlier: Path, tmp_path: Path, capsy
     assert json.loads((out / "run.json").read_text())["settings"]["seed"] == 5
 
 
+def test_run_refuses_a_video_dir_holding_earlier_videos(tmp_path: Path, capsys) -> None:
+    video = tmp_path / "video"
+    video.mkdir()
+    (video / "episode_000.gif").write_bytes(b"old")
+    (video / "notes.txt").write_text("mine")
+    out = tmp_path / "out"
+    capsys.readouterr()
+    assert run_cli(out, *RUN, "--video", str(video)) == 2
+    one_line_error(capsys.readouterr().err, "--video", str(video), "--resume", "--overwrite")
+    assert (video / "episode_000.gif").read_bytes() == b"old"
+    assert not out.exists()
+    # A file named as --video is one line too.
+    assert run_cli(out, *RUN, "--video", str(video / "notes.txt")) == 2
+    one_line_error(capsys.readouterr().err, "--video", "file")
+
+
 def test_resume_and_overwrite_exclude_each_other(tmp_path: Path, capsys) -> None:
     args = ["run", "--out", str(tmp_path / "o"), "--resume", "--overwrite", "--no-progress"]
     assert exit_code(args) == 2
