@@ -46,7 +46,7 @@ def _add_recording_args(p: argparse.ArgumentParser) -> None:
         "--video-format",
         choices=("gif", "mp4"),
         default="gif",
-        help="gif (default, Pillow) or mp4 (needs ffmpeg on PATH)",
+        help="gif (Pillow) or mp4 (ffmpeg on PATH, or the [video] extra's imageio-ffmpeg)",
     )
     p.add_argument(
         "--video-fps",
@@ -74,8 +74,9 @@ def _recording_from_args(args: argparse.Namespace, max_steps: int | None) -> Any
         raise ValueError(f"--video-fps must be positive{top}, got {fps:g}")
     if args.video_format == "mp4" and find_ffmpeg() is None:
         raise ValueError(
-            "--video-format mp4 needs ffmpeg on PATH, which was not found; "
-            "use --video-format gif (the default) or install ffmpeg"
+            "--video-format mp4 needs ffmpeg, which was not found on PATH nor from "
+            "imageio-ffmpeg; pip install 'esovg-drive[video]', or use --video-format gif "
+            "(the default)"
         )
     _check_video_dir(args)
     return Recording(

@@ -290,6 +290,22 @@ def test_mp4_streams_raw_frames_into_ffmpeg(tmp_path: Path, monkeypatch) -> None
     assert (tmp_path / "a.mp4").stat().st_size == 3 * 10 * 8 * 3
 
 
+def test_mp4_without_ffmpeg_on_path_is_a_real_video_through_imageio_ffmpeg(
+    tmp_path: Path, monkeypatch
+) -> None:
+    import imageio_ffmpeg
+
+    monkeypatch.setenv("PATH", str(tmp_path))  # no system ffmpeg
+    exe = viz.find_ffmpeg()
+    assert exe == imageio_ffmpeg.get_ffmpeg_exe()
+    writer = viz.Mp4Writer(tmp_path / "a.mp4", 15.0)
+    for k in range(15):
+        writer.write(np.full((16, 32, 3), 16 * k, np.uint8))
+    writer.close()
+    frames, seconds = imageio_ffmpeg.count_frames_and_secs(str(tmp_path / "a.mp4"))
+    assert (frames, seconds) == (15, pytest.approx(1.0))
+
+
 def test_idm_snapshots_say_there_is_no_plan(tmp_path: Path, capsys) -> None:
     code = main(
         [
