@@ -351,9 +351,13 @@ def build_parser() -> argparse.ArgumentParser:
     _add_run_parser(sub)
     _add_bench_parser(sub)
     report_p = sub.add_parser(
-        "report", help="a markdown results page (to stdout) from run folders of `run`"
+        "report",
+        help="a markdown results page (to stdout) from run folders of `run` and result "
+        "folders of `bench static` / `bench sim`",
     )
-    report_p.add_argument("runs", nargs="+", type=Path, help="run folders (--out of `run`)")
+    report_p.add_argument(
+        "runs", nargs="+", type=Path, help="run folders (--out of `run`) and benchmark folders"
+    )
     report_p.add_argument(
         "--compare",
         action="append",

@@ -141,7 +141,12 @@ LATENCY_HEADER = (
 
 def provenance_line(run: Run) -> str:
     """How the run was made: command, commit, machine, versions, date."""
-    r = run.record
+    return record_line(run.path.name, run.record)
+
+
+def record_line(name: str, r: dict[str, Any]) -> str:
+    """A run's or benchmark's record (``run.json``, ``*_header.json``) as one line:
+    command, commit, machine, versions, start and duration."""
     prov = r.get("provenance") or {}
     command = " ".join(prov.get("command") or []) or "(not recorded)"
     commit = prov.get("git_commit")
@@ -153,13 +158,16 @@ def provenance_line(run: Run) -> str:
     packages = r.get("packages") or {}
     named = (
         ("python", r.get("python")), ("numpy", r.get("numpy")), ("shapely", r.get("shapely")),
-        ("highway-env", packages.get("highway-env")),
+        ("GEOS", r.get("geos")), ("highway-env", packages.get("highway-env")),
+        *((name, packages.get(name)) for name in PEERS),
     )  # fmt: skip
     versions = ", ".join(f"{k} {v}" for k, v in named if v)
     machine = f"{r.get('host', '?')} ({r.get('cpu', '?')}, {r.get('cpu_count', '?')} cores)"
+    duration = prov.get("duration_s")
+    took = f", {float(duration) / 60.0:.1f} min" if isinstance(duration, int | float) else ""
     return (
-        f"- `{run.path.name}`: `{command}` at commit {state}; {machine}; {versions}; "
-        f"{r.get('created_utc', '?')}"
+        f"- `{name}`: `{command}` at commit {state}; {machine}; {versions}; "
+        f"{prov.get('started_utc') or r.get('created_utc', '?')}{took}"
     )
 
 
@@ -188,10 +196,48 @@ def same_trajectories(a: Run, b: Run) -> tuple[int, int, bool]:
     return episodes, len(shared), lengths_agree and all(pa[k] == pb[k] for k in shared)
 
 
+#: Peers whose versions a benchmark header records.
+PEERS = ("pyvisgraph", "extremitypathfinder", "numba")
+#: A benchmark folder's markdown tables and record, by benchmark.
+BENCHMARKS = {"static": ("static.md", "static_header.json"), "sim": ("sim.md", "sim_header.json")}
+
+
+def bench_kind(path: Path) -> str | None:
+    """``"static"`` or ``"sim"`` for a folder that ``esovg-drive bench`` wrote, else None."""
+    for kind, (tables, header) in BENCHMARKS.items():
+        if (path / tables).is_file() and (path / header).is_file():
+            return kind
+    return None
+
+
+def bench_section(path: Path) -> str:
+    """A benchmark folder's own markdown tables (its headings one level down) and the
+    record of the run that wrote them."""
+    kind = bench_kind(path)
+    if kind is None:
+        raise ReportError(f"{path}: not a benchmark folder (needs static.md and "
+                          "static_header.json, or sim.md and sim_header.json)")  # fmt: skip
+    tables, header = BENCHMARKS[kind]
+    try:
+        record = json.loads((path / header).read_text(encoding="utf-8"))
+    except (OSError, json.JSONDecodeError) as exc:
+        raise ReportError(f"{path / header}: unreadable benchmark record: {exc}") from None
+    text = (path / tables).read_text(encoding="utf-8").strip()
+    text = "\n".join("#" + line if line.startswith("#") else line for line in text.splitlines())
+    title = f"### `esovg-drive bench {kind}`: {path.name}"
+    return f"{title}\n\n{text}\n\n{record_line(path.name, record)}\n"
+
+
 def report(paths: Sequence[Path], compare: Sequence[tuple[Path, Path]] = ()) -> str:
-    """The markdown page for the runs in ``paths`` (and the trajectory comparisons)."""
-    runs = [load_run(Path(p)) for p in paths]
-    lines = ["### Outcomes", "", OUTCOME_HEADER, *(outcome_row(r) for r in runs), ""]
+    """The markdown page for the folders in ``paths``: benchmark folders (``bench static``,
+    ``bench sim``) as their own tables with their records, then the runs' tables (and the
+    trajectory comparisons)."""
+    benches = [Path(p) for p in paths if bench_kind(Path(p)) is not None]
+    runs = [load_run(Path(p)) for p in paths if bench_kind(Path(p)) is None]
+    head = [bench_section(p) for p in benches]
+    if not runs:
+        return "\n".join(head)
+    lines = [*head, "### Outcomes", "", OUTCOME_HEADER, *(outcome_row(r) for r in runs), ""]
     lines += ["### Planning cost", "", LATENCY_HEADER, *(latency_row(r) for r in runs), ""]
     if compare:
         lines += ["### Same trajectories", ""]

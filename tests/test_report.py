@@ -105,3 +105,32 @@ def test_a_folder_that_is_no_run_is_one_line_and_exit_2(tmp_path: Path, capsys) 
     assert "--compare" in capsys.readouterr().err
     assert main(["report", str(run)]) == 0
     assert "### Outcomes" in capsys.readouterr().out
+
+
+def test_a_benchmark_folder_is_its_own_tables_and_record(tmp_path: Path) -> None:
+    bench = tmp_path / "bench-walls"
+    bench.mkdir()
+    (bench / "static.md").write_text("## Table 2\n\n| n | ms |\n|---|---|\n| 150 | 680.5 |\n")
+    header = {
+        "host": "box", "cpu": "cpu", "cpu_count": 2, "python": "3.11", "numpy": "1",
+        "shapely": "2", "geos": "3.14", "packages": {"pyvisgraph": "0.2.1"},
+        "provenance": {"command": ["esovg-drive", "bench", "static"], "git_commit": "b" * 40,
+                       "git_dirty": False, "started_utc": "2026-01-02T03:04:05+00:00",
+                       "duration_s": 960.0},
+    }  # fmt: skip
+    (bench / "static_header.json").write_text(json.dumps(header))
+    run = make_run(tmp_path / "a", "esovg", [episode(0, True)], steps(0, [0.0]))
+    page = report([bench, run])
+    assert page.startswith("### `esovg-drive bench static`: bench-walls\n")
+    assert "\n### Table 2\n" in page  # its headings one level down
+    assert "| 150 | 680.5 |" in page
+    assert (
+        "- `bench-walls`: `esovg-drive bench static` at commit bbbbbbb; box (cpu, 2 cores); "
+        "python 3.11, numpy 1, shapely 2, GEOS 3.14, pyvisgraph 0.2.1; "
+        "2026-01-02T03:04:05+00:00, 16.0 min" in page
+    )
+    assert page.index("bench-walls") < page.index("### Outcomes")  # then the runs
+    assert report([bench]).count("### `esovg-drive bench") == 1
+    (bench / "static_header.json").write_text("{")
+    with pytest.raises(ReportError, match="unreadable benchmark record"):
+        report([bench])
