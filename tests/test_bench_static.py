@@ -55,7 +55,7 @@ def test_run_static_writes_every_file(tmp_path: Path) -> None:
     for key in ("host", "cpu", "python", "numpy", "shapely", "geos", "settings", "timing"):
         assert key in header
     timing = header["timing"]
-    assert "median of 1 repeats" in timing["statistic"]
+    assert "median of 1 repeat of one query" in timing["statistic"]
     methods_run = {"vg", "esovg", "esovg-add", *settings.peers}
     assert set(timing["timers"]) == methods_run == set(timing["warm_up_s"])
     if "extremitypathfinder" in settings.peers:
@@ -65,7 +65,7 @@ def test_run_static_writes_every_file(tmp_path: Path) -> None:
         assert header["packages"]["pyvisgraph"]
     table = report.table_path.read_text()
     assert "Table 2" in table and "Table 3" in table and "Improvement rate" in table
-    assert "median of 1 repeats" in table and "build / query" in table
+    assert "median of 1 repeat of one query" in table and "build / query" in table
     assert "What each timer contains" in table
     for plot in report.plots:
         assert plot.stat().st_size > 1000

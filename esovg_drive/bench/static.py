@@ -120,7 +120,8 @@ def _header(settings: StaticSettings) -> dict[str, Any]:
         extra += ["numba", "networkx"]
     header = machine_header(asdict(settings), extra_packages=extra)
     header["timing"] = {
-        "statistic": f"per scene and method, the median of {settings.repeats} repeats of one "
+        "statistic": f"per scene and method, the median of {settings.repeats} "
+        f"repeat{'' if settings.repeats == 1 else 's'} of one "
         "query from scratch: time_s of the whole timer, build_s and query_s of its two parts "
         "(medians of parts need not add up to time_s exactly); tables: median over seeds",
         "timers": {m: TIMERS[m] for m in ("vg", "esovg", "esovg-add", *settings.peers)},

@@ -72,8 +72,9 @@ def _intro(settings: StaticSettings) -> str:
     """The line above the tables: layout, repeats, seeds, units."""
     n_seeds = len(settings.seeds)
     seeds = "1 seed" if n_seeds == 1 else f"{n_seeds} seeds"
+    repeats = "1 repeat" if settings.repeats == 1 else f"{settings.repeats} repeats"
     return (
-        f"Layout {settings.layout!r}; every time is the median of {settings.repeats} repeats "
+        f"Layout {settings.layout!r}; every time is the median of {repeats} "
         f"of one query from scratch on a scene, then the median over {seeds}; "
         "all times in milliseconds."
     )
