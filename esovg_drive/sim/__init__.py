@@ -23,8 +23,13 @@ SCENARIO_IDS = {
     "esovg_drive/UTurn-v0": "esovg_drive.sim.scenarios:EsovgUTurnEnv",
 }
 
+#: The cluttered road of static obstacles (``esovg_drive.sim.obstacles``).
+CLUTTER_IDS = {
+    "esovg_drive/Obstacles-v0": "esovg_drive.sim.obstacles:EsovgObstaclesEnv",
+}
+
 #: Every registered id.
-ALL_ENV_IDS = {**ENV_IDS, **SCENARIO_IDS}
+ALL_ENV_IDS = {**ENV_IDS, **SCENARIO_IDS, **CLUTTER_IDS}
 
 
 def register_envs() -> None:
