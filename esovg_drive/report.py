@@ -133,6 +133,11 @@ def latency_row(run: Run) -> str:
     )
 
 
+LATENCY_NOTE = (
+    "Each figure is the median over the run's episodes of that episode's own figure (its p50, "
+    "its p99, its `env.step` median, its p99 / `env.step` median), not a percentile of all steps "
+    "pooled; `steps.csv` holds every step for that."
+)
 LATENCY_HEADER = (
     "| env | agent | workers | plan p50 (ms) | plan p99 (ms) | env.step p50 (ms) "
     "| plan p99 / env.step p50 |\n|---|---|---|---|---|---|---|"
@@ -238,7 +243,8 @@ def report(paths: Sequence[Path], compare: Sequence[tuple[Path, Path]] = ()) -> 
     if not runs:
         return "\n".join(head)
     lines = [*head, "### Outcomes", "", OUTCOME_HEADER, *(outcome_row(r) for r in runs), ""]
-    lines += ["### Planning cost", "", LATENCY_HEADER, *(latency_row(r) for r in runs), ""]
+    lines += ["### Planning cost", "", LATENCY_NOTE, "", LATENCY_HEADER]
+    lines += [*(latency_row(r) for r in runs), ""]
     if compare:
         lines += ["### Same trajectories", ""]
         for pa, pb in compare:

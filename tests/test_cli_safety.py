@@ -390,6 +390,10 @@ def decimals(text: str) -> int:
 
 
 def test_real_numbers_are_rounded_per_column_kind(earlier: Path) -> None:
+    assert (runner.MS_DECIMALS, runner.DECIMALS) == (4, 6)  # as docs/output.md says
+    assert runner.csv_row({"plan_ms": 1.23456789, "x_m": 1.23456789, "n": 3}) == {
+        "plan_ms": 1.2346, "x_m": 1.234568, "n": 3
+    }
     for name in ("episodes.csv", "steps.csv"):
         _, rows = read_csv(earlier / name)
         for row in rows:

@@ -1346,6 +1346,38 @@ def test_a_standing_ego_yields_to_a_car_crossing_just_ahead() -> None:
     assert blocking.closing_mps == 0.0
 
 
+def test_a_car_that_has_passed_is_not_yielded_to() -> None:
+    world = FakeWorld(
+        ego=(0.0, 0.0, 0.0, 0.0), others=[(15.0, 8.0, math.pi / 2, *CAR, 8.0)], ways=(CROSSING,)
+    )
+    assert _yield(world, STRAIGHT) == Blocking()
+    assert (
+        _expected_yield_gap(STRAIGHT, lambda t: (15.0, 8.0 + 8.0 * t, math.pi / 2), CAR, 0.6)
+        == math.inf
+    )
+    # One that clears the ego's lane at 0.5 s, 1.7 s before the ego (at 5 m/s) reaches the
+    # crossing: farther apart than the default 1 s time gap, so not yielded to either.
+    world = FakeWorld(
+        ego=(0.0, 0.0, 0.0, 0.0), others=[(15.0, 0.1, math.pi / 2, *CAR, 8.0)], ways=(CROSSING,)
+    )
+    assert SpeedSettings().yield_time_gap_s == 1.0
+    assert _yield(world, STRAIGHT) == Blocking()
+    assert math.isfinite(_yield(world, STRAIGHT, SpeedSettings(yield_time_gap_s=2.0)).gap_m)
+
+
+def test_a_crossing_conflict_too_close_to_stop_for_is_passed() -> None:
+    # The same crossing, the ego at 15 m/s: the conflict at about 15 x 1.25 m is inside
+    # its braking distance 15^2 / 10 = 22.5 m: it goes on.
+    world = FakeWorld(
+        ego=(0.0, 0.0, 0.0, 15.0), others=[(15.0, -10.0, math.pi / 2, *CAR, 8.0)], ways=(CROSSING,)
+    )
+    assert _yield(world, STRAIGHT) == Blocking()
+    # With a stronger brake (stopping in 15^2 / 40 = 5.6 m) it yields.
+    blocking = _yield(world, STRAIGHT, SpeedSettings(max_decel_mps2=20.0))
+    assert math.isfinite(blocking.gap_m)
+    assert blocking.closing_mps == 15.0
+
+
 def test_crossing_traffic_is_yielded_to_within_the_time_gap() -> None:
     # The standing ego (assumed at 5 m/s) has its box on the crossing's way (x = 15) from
     # about 2.2 s; the car (8 m/s north) has cleared the ego's lane by 1.5 s. They never

@@ -3,7 +3,9 @@
 from __future__ import annotations
 
 import json
+import os
 import re
+import shutil
 import subprocess
 import sys
 from datetime import UTC, datetime, timedelta
@@ -40,9 +42,41 @@ def test_a_checkout_records_its_commit_and_whether_it_differs() -> None:
         ["git", "status", "--porcelain", "--untracked-files=no"],
         cwd=REPO, capture_output=True, text=True, check=True,
     )  # fmt: skip
-    assert record["git_dirty"] is bool(status.stdout.strip())
+    new = subprocess.run(
+        ["git", "ls-files", "--others", "--exclude-standard", "--", "esovg_drive", "envs",
+         "agents", "pyproject.toml"],
+        cwd=REPO, capture_output=True, text=True, check=True,
+    )  # fmt: skip
+    assert record["git_dirty"] is bool(status.stdout.strip() or new.stdout.strip())
     assert record["cwd"]
     assert machine_header({"a": 1})["provenance"]["git_commit"] == record["git_commit"]
+
+
+def test_a_new_module_makes_the_checkout_dirty_a_results_folder_does_not(tmp_path: Path) -> None:
+    # A checkout of this package as it is: its code committed in a fresh repository.
+    clone = tmp_path / "clone"
+    shutil.copytree(REPO / "esovg_drive", clone / "esovg_drive",
+                    ignore=shutil.ignore_patterns("__pycache__"))  # fmt: skip
+    (clone / ".gitignore").write_text("__pycache__/\n")
+    git = ["git", "-c", "user.name=t", "-c", "user.email=t@t", "-C", str(clone)]
+    subprocess.run([*git, "init", "-q"], check=True)
+    subprocess.run([*git, "add", "-A"], check=True)
+    subprocess.run([*git, "commit", "-q", "-m", "code"], check=True)
+
+    def dirty() -> bool:
+        code = "from esovg_drive.bench.records import provenance; print(provenance()['git_dirty'])"
+        done = subprocess.run(
+            [sys.executable, "-c", code], cwd=clone, capture_output=True, text=True, check=True,
+            env={**os.environ, "PYTHONPATH": str(clone)},
+        )  # fmt: skip
+        return done.stdout.strip() == "True"
+
+    assert not dirty()
+    (clone / "results").mkdir()
+    (clone / "results" / "episodes.csv").write_text("a\n")
+    assert not dirty()  # run outputs beside the code are not code
+    (clone / "esovg_drive" / "new_module.py").write_text("x = 1\n")
+    assert dirty()
 
 
 def test_the_command_line_is_recorded(tmp_path: Path) -> None:

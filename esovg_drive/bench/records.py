@@ -68,9 +68,14 @@ def utc_iso(when: datetime) -> str:
     return when.astimezone(UTC).isoformat(timespec="seconds")
 
 
+#: Where a file not in git changes what runs (results folders elsewhere do not).
+CODE_PATHS = ("esovg_drive", "envs", "agents", "pyproject.toml")
+
+
 def provenance(started: datetime | None = None) -> dict[str, Any]:
     """What ran: the package version, the git commit of the checkout it was imported from
-    (``None`` for an installed copy) and whether tracked files differed from it, the
+    (``None`` for an installed copy) and whether its code differed from it (tracked files
+    changed, or files not in git under the package, presets or pyproject: a new module), the
     command line, the working directory, when it started (``started``, else the start of
     the :func:`command_clock` block it is in, else now; ISO 8601 UTC) and ``duration_s``, None until
     :func:`record_duration` fills it in at the end (an interrupted run keeps None)."""
@@ -79,6 +84,8 @@ def provenance(started: datetime | None = None) -> dict[str, Any]:
     if (source / ".git").exists():
         head = _git(["rev-parse", "HEAD"], source)
         status = _git(["status", "--porcelain", "--untracked-files=no"], source)
+        new = _git(["ls-files", "--others", "--exclude-standard", "--", *CODE_PATHS], source)
+        status = None if status is None or new is None else status + new
         commit = head.strip() if head else None
         dirty = bool(status.strip()) if status is not None else None
     start = started or _command_start or datetime.now(UTC)
