@@ -93,7 +93,8 @@ def outcome_row(run: Run) -> str:
     crashed, offroad = int(run.flags("crashed").sum()), int(run.flags("offroad").sum())
     speed = _mean(run.column("mean_speed_mps"), 2)
     return (
-        f"| {run.env} | {run.agent} | {n} ({_seeds(run)}) | {failed} | {crashed} | {offroad} "
+        f"| `{run.path.name}` | {run.env} | {run.agent} | {n} ({_seeds(run)}) | {failed} "
+        f"| {crashed} | {offroad} "
         f"| {rate} | {_short(run, success)} | {to_goal} | {speed} | {lat} |"
     )
 
@@ -111,10 +112,10 @@ def _short(run: Run, success: np.ndarray | None) -> str:
 
 
 OUTCOME_HEADER = (
-    "| env | agent | episodes (seeds) | failed | crashed | off-road | success | "
+    "| run | env | agent | episodes (seeds) | failed | crashed | off-road | success | "
     "short of the goal (with crashed traffic) | "
     "mean time to goal (s) | mean speed (m/s) | lateral accel., worst episode p99 (m/s²) |\n"
-    "|---|---|---|---|---|---|---|---|---|---|---|"
+    "|---|---|---|---|---|---|---|---|---|---|---|---|"
 )
 
 
@@ -125,10 +126,11 @@ def latency_row(run: Run) -> str:
     p50, p99 = run.column("plan_p50_ms"), run.column("plan_p99_ms")
     env = run.column("env_step_p50_ms")
     if not len(env):
-        return f"| {run.env} | {run.agent} | {workers} | - | - | - | - |"
+        return f"| `{run.path.name}` | {run.env} | {run.agent} | {workers} | - | - | - | - |"
     ratio = float(np.nanmedian(p99 / env)) if len(env) else math.nan
     return (
-        f"| {run.env} | {run.agent} | {workers} | {float(np.nanmedian(p50)):.2f} "
+        f"| `{run.path.name}` | {run.env} | {run.agent} | {workers} "
+        f"| {float(np.nanmedian(p50)):.2f} "
         f"| {float(np.nanmedian(p99)):.2f} | {float(np.nanmedian(env)):.2f} | {ratio:.3f} |"
     )
 
@@ -139,8 +141,8 @@ LATENCY_NOTE = (
     "pooled; `steps.csv` holds every step for that."
 )
 LATENCY_HEADER = (
-    "| env | agent | workers | plan p50 (ms) | plan p99 (ms) | env.step p50 (ms) "
-    "| plan p99 / env.step p50 |\n|---|---|---|---|---|---|---|"
+    "| run | env | agent | workers | plan p50 (ms) | plan p99 (ms) | env.step p50 (ms) "
+    "| plan p99 / env.step p50 |\n|---|---|---|---|---|---|---|---|"
 )
 
 

@@ -57,11 +57,11 @@ def test_the_tables_are_the_runs_figures(tmp_path: Path) -> None:
     # 3 episodes, 1 crashed, 2 of 3 succeeded, mean time to goal of the successes (10, 12),
     # mean speed (5, 6, 7), the worst episode's lateral p99 (5)
     assert (
-        "| roundabout | esovg | 3 (1000-1002) | 0 | 1 | 0 | 67 % (2) | 0 (-) | 11.00 | 6.00 "
+        "| `a` | roundabout | esovg | 3 (1000-1002) | 0 | 1 | 0 | 67 % (2) | 0 (-) | 11.00 | 6.00 "
         "| 5.00 |" in page
     )
     # median p99 / env ratio over episodes: (2, 3, 4) / 10
-    assert "| roundabout | esovg | 1 | 1.00 | 3.00 | 10.00 | 0.300 |" in page
+    assert "| `a` | roundabout | esovg | 1 | 1.00 | 3.00 | 10.00 | 0.300 |" in page
     assert "`esovg-drive run` at commit aaaaaaa (dirty); box (cpu, 2 cores)" in page
 
 
