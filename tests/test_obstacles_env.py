@@ -168,7 +168,12 @@ def test_check_env_passes() -> None:
     with warnings.catch_warnings(record=True) as caught:
         warnings.simplefilter("always")
         check_env(env.unwrapped)
-    unexpected = [str(w.message) for w in caught if "infinity" not in str(w.message)]
+    # Unclosed sockets of earlier tests (ResourceWarning) are garbage-collected here.
+    unexpected = [
+        str(w.message)
+        for w in caught
+        if "infinity" not in str(w.message) and not issubclass(w.category, ResourceWarning)
+    ]
     assert not unexpected
     env.close()
 

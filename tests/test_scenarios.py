@@ -84,7 +84,12 @@ def test_check_env_passes(env_id: str) -> None:
         warnings.simplefilter("always")
         check_env(env.unwrapped)
     # highway-env's observations are Box(-inf, inf): the only expected warnings
-    unexpected = [str(w.message) for w in caught if "infinity" not in str(w.message)]
+    # Unclosed sockets of earlier tests (ResourceWarning) are garbage-collected here.
+    unexpected = [
+        str(w.message)
+        for w in caught
+        if "infinity" not in str(w.message) and not issubclass(w.category, ResourceWarning)
+    ]
     assert not unexpected
     env.close()
 
