@@ -74,3 +74,21 @@ def assert_valid_path(result, start, goal, obstacles, region=None) -> None:
 def valid_path():
     """The :func:`assert_valid_path` checker as a fixture."""
     return assert_valid_path
+
+
+def check_env_warnings(env) -> list[str]:
+    """gymnasium's ``check_env`` on ``env`` (unwrapped): the warnings it gives, less those
+    expected of highway-env (its Kinematics observation is ``Box(-inf, inf)``) and the
+    ResourceWarnings of sockets that earlier tests left to the garbage collector."""
+    import warnings
+
+    from gymnasium.utils.env_checker import check_env
+
+    with warnings.catch_warnings(record=True) as caught:
+        warnings.simplefilter("always")
+        check_env(env)
+    return [
+        str(w.message)
+        for w in caught
+        if "infinity" not in str(w.message) and not issubclass(w.category, ResourceWarning)
+    ]

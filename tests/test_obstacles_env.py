@@ -5,14 +5,12 @@ goal, the obstacles as highway-env objects, the faster road and the traffic."""
 from __future__ import annotations
 
 import itertools
-import warnings
 
 import gymnasium as gym
 import numpy as np
 import pytest
 import shapely
-from conftest import shapely_box
-from gymnasium.utils.env_checker import check_env
+from conftest import check_env_warnings, shapely_box
 from highway_env.road.road import Road
 from highway_env.vehicle.objects import Obstacle
 from shapely.geometry import Point, Polygon, box
@@ -165,16 +163,7 @@ def test_the_cluttered_road_is_registered_with_the_package() -> None:
 
 def test_check_env_passes() -> None:
     env = make()
-    with warnings.catch_warnings(record=True) as caught:
-        warnings.simplefilter("always")
-        check_env(env.unwrapped)
-    # Unclosed sockets of earlier tests (ResourceWarning) are garbage-collected here.
-    unexpected = [
-        str(w.message)
-        for w in caught
-        if "infinity" not in str(w.message) and not issubclass(w.category, ResourceWarning)
-    ]
-    assert not unexpected
+    assert check_env_warnings(env.unwrapped) == []
     env.close()
 
 

@@ -6,14 +6,13 @@ from __future__ import annotations
 
 import itertools
 import math
-import warnings
 from typing import Any
 
 import gymnasium as gym
 import numpy as np
 import pytest
 import shapely
-from gymnasium.utils.env_checker import check_env
+from conftest import check_env_warnings
 from highway_env.vehicle.kinematics import Vehicle
 
 import esovg_drive  # noqa: F401  (registers the esovg_drive/* ids)
@@ -80,17 +79,7 @@ def test_every_scenario_is_registered() -> None:
 @pytest.mark.parametrize("env_id", IDS)
 def test_check_env_passes(env_id: str) -> None:
     env = make(env_id)
-    with warnings.catch_warnings(record=True) as caught:
-        warnings.simplefilter("always")
-        check_env(env.unwrapped)
-    # highway-env's observations are Box(-inf, inf): the only expected warnings
-    # Unclosed sockets of earlier tests (ResourceWarning) are garbage-collected here.
-    unexpected = [
-        str(w.message)
-        for w in caught
-        if "infinity" not in str(w.message) and not issubclass(w.category, ResourceWarning)
-    ]
-    assert not unexpected
+    assert check_env_warnings(env.unwrapped) == []
     env.close()
 
 

@@ -8,14 +8,13 @@ import itertools
 import math
 import subprocess
 import sys
-import warnings
 from pathlib import Path
 
 import gymnasium as gym
 import numpy as np
 import pytest
 import shapely
-from gymnasium.utils.env_checker import check_env
+from conftest import check_env_warnings
 from highway_env.vehicle.kinematics import Vehicle
 from shapely.geometry import MultiPolygon, Point, Polygon
 
@@ -110,17 +109,7 @@ def test_prefixed_make_works_in_a_fresh_interpreter(tmp_path: Path) -> None:
 @pytest.mark.parametrize("env_id", IDS)
 def test_check_env_passes(env_id: str) -> None:
     env = make(env_id, vehicles_count=5) if env_id == HIGHWAY else make(env_id)
-    with warnings.catch_warnings(record=True) as caught:
-        warnings.simplefilter("always")
-        check_env(env.unwrapped)
-    # highway-env's Kinematics observation is Box(-inf, inf): the only expected warnings
-    # Unclosed sockets of earlier tests (ResourceWarning) are garbage-collected here.
-    unexpected = [
-        str(w.message)
-        for w in caught
-        if "infinity" not in str(w.message) and not issubclass(w.category, ResourceWarning)
-    ]
-    assert not unexpected
+    assert check_env_warnings(env.unwrapped) == []
     env.close()
 
 
