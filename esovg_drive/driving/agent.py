@@ -7,7 +7,6 @@ replans with ESOVG (or the full VG) every step and follows the path with pure pu
 
 from __future__ import annotations
 
-import dataclasses
 import math
 import time
 from dataclasses import dataclass, field
@@ -138,8 +137,8 @@ class PlanningAgent:
         accel = no_reverse(speed.accel_mps2, float(percept.ego.speed[0]), limits.step_s)
         action = action_of(accel, command.steering_rad, limits)
         t3 = time.perf_counter()
-        report = _report(choice, start, percept, path, command, (t0, t1, t2, t3))
-        self.last = dataclasses.replace(report, **speed._replace(accel_mps2=accel)._asdict())
+        speed = speed._replace(accel_mps2=accel)
+        self.last = _report(choice, start, percept, path, command, speed, (t0, t1, t2, t3))
         return action
 
     def _control(
@@ -191,6 +190,7 @@ def _report(
     percept: Percept,
     path: FloatArray,
     command: SteeringCommand,
+    speed: _Speed,
     clock: tuple[float, float, float, float],
 ) -> StepReport:
     t0, t1, t2, t3 = clock
@@ -227,4 +227,5 @@ def _report(
         region=percept.region,
         target=choice.target.point if choice.target is not None else None,
         start=start.point,
+        **speed._asdict(),
     )

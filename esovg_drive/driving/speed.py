@@ -142,12 +142,8 @@ def yield_point(
     ego, nearby = percept.ego, percept.nearby
     ego_size = np.array([float(ego.length[0]) + margin_m, float(ego.width[0]) + margin_m])
     other_size = np.stack([nearby.length[chosen] + margin_m, nearby.width[chosen] + margin_m], -1)
-    overlap = boxes_overlap(
-        ego_pose[0][None], ego_pose[1][None], ego_size,
-        poses[..., :2], poses[..., 2], other_size[owner][:, None, :],
-    )  # fmt: skip
     gap_s = settings.yield_time_gap_s
-    meets = _meets_within(ego_pose, ego_size, poses, other_size[owner], times, gap_s)
+    meets, overlap = _meets_within(ego_pose, ego_size, poses, other_size[owner], times, gap_s)
     if not meets.any():
         return Blocking()
     gap = math.inf
@@ -168,16 +164,17 @@ def _meets_within(
     sizes: FloatArray,
     times_s: FloatArray,
     gap_s: float,
-) -> NDArray[np.bool_]:
+) -> tuple[NDArray[np.bool_], NDArray[np.bool_]]:
     """Per forecast row: whether the ego's box at some instant overlaps the other's box at
-    an instant at most ``gap_s`` before or after it (0: the same instant only)."""
+    an instant at most ``gap_s`` before or after it (0: the same instant only); and the
+    ``(R, T)`` overlaps at the same instants (the pairs with ``i == j``, in instant order)."""
     near = np.abs(times_s[:, None] - times_s[None, :]) <= gap_s + 1e-9
     i, j = np.nonzero(near)
     hit = boxes_overlap(
         ego_pose[0][i][None], ego_pose[1][i][None], ego_size,
         poses[:, j, :2], poses[:, j, 2], sizes[:, None, :],
     )  # fmt: skip
-    return hit.any(axis=1)  # type: ignore[no-any-return]
+    return hit.any(axis=1), hit[:, i == j]
 
 
 def _in_zone(
