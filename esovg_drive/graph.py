@@ -7,32 +7,107 @@ When ESOVG's considered set grows, the graph is updated rather than rebuilt: the
 the new obstacles leave alone stay, their edges are tested against the new obstacles
 only (and fully where they run along a new edge, where a union could close them), and
 only the new nodes' edges are tested against every considered obstacle.
+
+A region's own graph (its corners and the free tangent segments between them) is the same
+for every plan in it, whatever the obstacles and ends: it is built once per region object
+(:func:`region_graph`) and each plan's graph starts from it, as if the region had been
+considered first and the obstacles and both ends were added.
 """
 
 from __future__ import annotations
 
+import math
 import time
+import weakref
+from dataclasses import dataclass
 
 import numpy as np
 from numpy.typing import NDArray
 
-from esovg_drive.freespace import FreeSpace
+from esovg_drive.freespace import FreeSpace, Nodes
 from esovg_drive.geometry import FloatArray, IntArray
 from esovg_drive.predicates import certain_signs
+from esovg_drive.rings import Rings
 from esovg_drive.search import astar_dense, dense_weights
 from esovg_drive.visibility import blocking_pairs
 
 #: Up to this many (pair, ring edge) combinations, old and new pairs are tested in one call.
 ONE_CALL_WORK = 1 << 18
+#: Region graphs kept, by the region object (a driving window's region serves many plans).
+REGION_CACHE_SIZE = 32
+_NOWHERE = np.full(2, np.nan)  # an end that equals no vertex
+
+
+@dataclass(frozen=True)
+class RegionGraph:
+    """The visibility graph of a region alone, in the region's own ring indices."""
+
+    vertex: IntArray
+    """Ring vertex of each node, counted within the region's rings."""
+    tangent: NDArray[np.bool_]
+    edge_i: IntArray
+    edge_j: IntArray
+    """Free tangent segments between nodes (node positions)."""
+    build_s: float
+
+
+_REGION_GRAPHS: dict[int, tuple[weakref.ref[object], RegionGraph]] = {}
+
+
+def region_graph(space: FreeSpace) -> RegionGraph | None:
+    """The graph of ``space``'s region alone (``None`` without a region); built on first
+    use for each region object, then kept."""
+    region = space.region
+    if region is None:
+        return None
+    hit = _REGION_GRAPHS.get(id(region))
+    if hit is not None and hit[0]() is region:
+        return hit[1]
+    t0 = time.perf_counter()
+    alone = FreeSpace([], region)
+    rings = alone.rings
+    nodes = alone.nodes(None, _NOWHERE, _NOWHERE)
+    xy = rings.vertex[nodes.vertex]
+    prev_pt = rings.vertex[rings.prev_index[nodes.vertex]]
+    next_pt = rings.vertex[rings.next_index[nodes.vertex]]
+    i, j = np.triu_indices(len(xy), 1)
+    i, j = _tangent_pairs(xy, nodes.tangent, prev_pt, next_pt, i, j)
+    seg, _, _ = blocking_pairs(xy[i], xy[j], rings)
+    free = np.ones(len(i), dtype=bool)
+    free[seg] = False
+    graph = RegionGraph(
+        nodes.vertex, nodes.tangent, i[free], j[free], time.perf_counter() - t0
+    )
+    if len(_REGION_GRAPHS) >= REGION_CACHE_SIZE:
+        _REGION_GRAPHS.clear()
+    _REGION_GRAPHS[id(region)] = (weakref.ref(region), graph)
+    return graph
+
+
+def _region_offset(rings: Rings) -> int:
+    """Index of the region's first ring vertex (its rings come after every obstacle's)."""
+    return int(rings.n_edges - np.count_nonzero(rings.owner < 0))
 
 
 class VisibilityGraph:
     """The graph from ``start`` to ``goal`` over a subset of ``space``'s obstacles."""
 
-    def __init__(self, space: FreeSpace, start: FloatArray, goal: FloatArray) -> None:
+    def __init__(
+        self,
+        space: FreeSpace,
+        start: FloatArray,
+        goal: FloatArray,
+        seed: bool = True,
+        bound: float = math.inf,
+    ) -> None:
+        """With ``seed`` (and a region), the graph starts as the region's own graph. With a
+        finite ``bound``, only nodes on some path from start to goal no longer than it are
+        kept (the ellipse ``|v - start| + |v - goal| <= bound``): every path of the graph
+        no longer than ``bound`` is still in it."""
         self.space = space
         self.start = start
         self.goal = goal
+        self.bound = bound
         self.mask = np.zeros(space.n_obstacles, dtype=bool)
         self.vertex = np.array([-1, -2], dtype=np.intp)  # ring vertex per node; -1, -2: ends
         self.tangent = np.zeros(2, dtype=bool)
@@ -44,6 +119,29 @@ class VisibilityGraph:
         self.graph_s = 0.0
         self.search_s = 0.0
         self._built = False
+        self._ends_fresh = False
+        if seed and space.region is not None:
+            self._seed()
+
+    def _seed(self) -> None:
+        t0 = time.perf_counter()
+        region = region_graph(self.space)
+        assert region is not None
+        rings = self.space.rings
+        vertex = region.vertex + _region_offset(rings)
+        keep = self._within(rings.vertex[vertex])
+        position = np.cumsum(keep) - 1
+        edge_ok = keep[region.edge_i] & keep[region.edge_j]
+        vertex = vertex[keep]
+        self.vertex = np.concatenate([self.vertex, vertex])
+        self.tangent = np.concatenate([self.tangent, region.tangent[keep]])
+        self.xy = np.concatenate([self.xy, rings.vertex[vertex]])
+        self.prev_pt = np.concatenate([self.prev_pt, rings.vertex[rings.prev_index[vertex]]])
+        self.next_pt = np.concatenate([self.next_pt, rings.vertex[rings.next_index[vertex]]])
+        self.edge_i = position[region.edge_i[edge_ok]] + 2
+        self.edge_j = position[region.edge_j[edge_ok]] + 2
+        self._built = self._ends_fresh = True
+        self.graph_s += time.perf_counter() - t0
 
     @property
     def n_nodes(self) -> int:
@@ -52,6 +150,13 @@ class VisibilityGraph:
     @property
     def n_edges(self) -> int:
         return len(self.edge_i)
+
+    def _within(self, xy: FloatArray) -> NDArray[np.bool_]:
+        """Points inside the ellipse of ``bound`` (with a margin far above rounding)."""
+        if not math.isfinite(self.bound):
+            return np.ones(len(xy), dtype=bool)
+        reach = np.hypot(*(xy - self.start).T) + np.hypot(*(xy - self.goal).T)
+        return reach <= self.bound * (1.0 + 1e-9)  # type: ignore[no-any-return]
 
     def _test(self, i: IntArray, j: IntArray, mask: NDArray[np.bool_], region: bool) -> NDArray:
         """Mask of pairs ``(i, j)`` of node positions whose segment is free among ``mask``,
@@ -69,6 +174,9 @@ class VisibilityGraph:
         new = mask & ~self.mask
         space, rings = self.space, self.space.rings
         nodes = space.nodes(mask, self.start, self.goal)
+        if math.isfinite(self.bound):
+            near = self._within(rings.vertex[nodes.vertex])
+            nodes = Nodes(nodes.vertex[near], nodes.tangent[near])
         old = self.vertex[2:]
         same = np.isin(old, nodes.vertex[nodes.tangent]) & self.tangent[2:]
         same |= np.isin(old, nodes.vertex[~nodes.tangent]) & ~self.tangent[2:]
@@ -91,7 +199,10 @@ class VisibilityGraph:
         # New edges: every pair with a new node, tested against everything considered.
         i, j = np.triu_indices(n, 1)
         fresh = j >= n_kept if self._built else np.ones(len(i), dtype=bool)
-        i, j = self._tangent_pairs(i[fresh], j[fresh])
+        if self._ends_fresh:  # a seeded graph's ends are new
+            fresh |= i < 2
+            self._ends_fresh = False
+        i, j = _tangent_pairs(self.xy, self.tangent, self.prev_pt, self.next_pt, i[fresh], j[fresh])
         retest = self._built and len(ei) > 0 and bool(new.any())
         if retest and (len(ei) + len(i)) * rings.n_edges <= ONE_CALL_WORK:
             # A small graph: one test of old and new pairs against everything considered
@@ -113,28 +224,6 @@ class VisibilityGraph:
         self._built = True
         self.graph_s += time.perf_counter() - t0
 
-    def _tangent_pairs(self, i: IntArray, j: IntArray) -> tuple[IntArray, IntArray]:
-        """Drop pairs that are certainly not tangent at a corner node they leave.
-
-        A float filter: a pair is dropped only when both ring neighbours of the corner lie
-        on opposite sides of its line beyond Shewchuk's error bound (keeping a pair that
-        is not tangent costs time, dropping one that is could cost the shortest path).
-        """
-        x, y = self.xy[:, 0], self.xy[:, 1]
-        dx, dy = x[j] - x[i], y[j] - y[i]
-        keep = np.ones(len(i), dtype=bool)
-        with np.errstate(all="ignore"):
-            for a in (i, j):
-                t = np.flatnonzero(self.tangent[a])
-                at = a[t]
-                across = _across(
-                    dx[t], dy[t],
-                    self.prev_pt[at, 0] - x[at], self.prev_pt[at, 1] - y[at],
-                    self.next_pt[at, 0] - x[at], self.next_pt[at, 1] - y[at],
-                )
-                keep[t[across]] = False
-        return i[keep], j[keep]
-
     def shortest_path(self) -> tuple[FloatArray, float]:
         """The shortest path over the graph, ``((K, 2), length)``; ``((0, 2), inf)`` if none."""
         t0 = time.perf_counter()
@@ -145,6 +234,36 @@ class VisibilityGraph:
         if not order:
             return np.zeros((0, 2)), float("inf")
         return self.xy[order], length
+
+
+def _tangent_pairs(
+    xy: FloatArray,
+    tangent: NDArray[np.bool_],
+    prev_pt: FloatArray,
+    next_pt: FloatArray,
+    i: IntArray,
+    j: IntArray,
+) -> tuple[IntArray, IntArray]:
+    """Drop node pairs that are certainly not tangent at a corner node they leave.
+
+    A float filter: a pair is dropped only when both ring neighbours of the corner lie
+    on opposite sides of its line beyond Shewchuk's error bound (keeping a pair that
+    is not tangent costs time, dropping one that is could cost the shortest path).
+    """
+    x, y = xy[:, 0], xy[:, 1]
+    dx, dy = x[j] - x[i], y[j] - y[i]
+    keep = np.ones(len(i), dtype=bool)
+    with np.errstate(all="ignore"):
+        for a in (i, j):
+            t = np.flatnonzero(tangent[a])
+            at = a[t]
+            across = _across(
+                dx[t], dy[t],
+                prev_pt[at, 0] - x[at], prev_pt[at, 1] - y[at],
+                next_pt[at, 0] - x[at], next_pt[at, 1] - y[at],
+            )
+            keep[t[across]] = False
+    return i[keep], j[keep]
 
 
 def _across(

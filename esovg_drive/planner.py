@@ -10,6 +10,7 @@ length of the full visibility graph's, by construction.
 
 from __future__ import annotations
 
+import dataclasses
 import math
 import time
 from dataclasses import dataclass, field
@@ -253,16 +254,25 @@ class PreparedObstacles:
         method: str = "esovg",
         rho: float = 20.0,
         rho_step: float = 5.0,
+        length_hint: float = math.inf,
     ) -> PlanResult:
-        """Shortest path from ``start`` to ``goal`` among the prepared obstacles."""
+        """Shortest path from ``start`` to ``goal`` among the prepared obstacles.
+
+        ``length_hint`` (same unit as the coordinates) is a guess of the shortest length
+        that speeds up plans among many vertices far from the way (a roundabout's ring):
+        the graph first keeps only corners within the ellipse of that string, and the plan
+        is repeated in full if no path that short is found there. The result is the same.
+        """
         _check_args(method, rho, rho_step)
+        if not length_hint > 0:  # also NaN
+            raise ValueError(f"length_hint: must be > 0, got {length_hint}")
         start_xy = as_point(start, "start")
         goal_xy = as_point(goal, "goal")
         if method != "vg":
             direct = _straight(self, start_xy, goal_xy, method, rho)
             if direct is not None:
                 return direct
-        return _solve(self, start_xy, goal_xy, method, rho, rho_step)
+        return _solve(self, start_xy, goal_xy, method, rho, rho_step, float(length_hint))
 
     def straight(
         self, start: Any, goal: Any, method: str = "esovg", rho: float = 20.0
@@ -477,8 +487,39 @@ def _solve(
     method: str,
     rho: float,
     rho_step: float,
+    length_hint: float = math.inf,
 ) -> PlanResult:
-    """One query: the ESOVG loop, or the full graph."""
+    """One query; with a finite ``length_hint``, first over the nodes within its ellipse
+    only. A path found there no longer than the hint is the shortest (the shortest is no
+    longer, so its corners lie in the ellipse); otherwise the query is made again in full,
+    and the result's timings count both."""
+    first = _solve_once(scene, start_xy, goal_xy, method, rho, rho_step, length_hint)
+    if not math.isfinite(length_hint) or (first.found and first.length <= length_hint):
+        return first
+    if first.status in _BAD_ENDS.values():
+        return first  # an end off the free space: no bound changes that
+    full = _solve_once(scene, start_xy, goal_xy, method, rho, rho_step, math.inf)
+    a, b = first.timings, full.timings
+    timings = PlanTimings(
+        b.prepare_s,
+        a.filter_s + b.filter_s,
+        a.graph_s + b.graph_s,
+        a.search_s + b.search_s,
+        a.validate_s + b.validate_s,
+    )
+    return dataclasses.replace(full, timings=timings)
+
+
+def _solve_once(
+    scene: PreparedObstacles,
+    start_xy: FloatArray,
+    goal_xy: FloatArray,
+    method: str,
+    rho: float,
+    rho_step: float,
+    bound: float,
+) -> PlanResult:
+    """One query: the ESOVG loop, or the full graph, over the nodes within ``bound``."""
     scene.build(index=method != "vg")
     t0 = time.perf_counter()
     space = scene.space
@@ -495,7 +536,7 @@ def _solve(
         return _result(scene, PlanStatus.FOUND, method, rho_out, none, (2, 1),
                        np.array([start_xy, goal_xy]), 0.0, 0, PlanTimings(scene.prepare_s))
     validate_s = time.perf_counter() - t0
-    graph = VisibilityGraph(space, start_xy, goal_xy)
+    graph = VisibilityGraph(space, start_xy, goal_xy, bound=bound)
     filter_s = 0.0
     widenings = 0
     if method == "vg":

@@ -37,7 +37,6 @@ from esovg_drive.driving import (
     PlanningScene,
     Target,
     World,
-    planning,
 )
 from esovg_drive.driving.perception import RoadWindow, heading_difference, perceive
 from esovg_drive.driving.planning import (
@@ -45,7 +44,6 @@ from esovg_drive.driving.planning import (
     Planner,
     Start,
     choose_path,
-    ellipse_polygon,
     start_point,
 )
 from esovg_drive.driving.prediction import (
@@ -68,7 +66,7 @@ from esovg_drive.driving.settings import (
 from esovg_drive.driving.speed import Blocking, acceleration, desired_speed, leader, yield_point
 from esovg_drive.driving.targets import candidates, cost, pull_back
 from esovg_drive.driving.tracking import steer
-from esovg_drive.planner import prepare
+from esovg_drive.planner import PreparedObstacles, prepare
 
 LANE_WIDTH_M = 4.0
 EGO_LENGTH_M, EGO_WIDTH_M = 5.0, 2.0
@@ -927,38 +925,6 @@ def test_in_an_obstacle_the_start_is_just_outside_it_or_the_obstacle_is_dropped(
     assert start.obstacles.polygons == []
 
 
-@pytest.mark.parametrize("sides", [3, 5, 8, 24])
-@pytest.mark.parametrize(
-    ("a", "b", "string"),
-    [
-        ((0.0, 0.0), (10.0, 0.0), 14.0),
-        ((3.0, -2.0), (-5.0, 9.0), 30.0),
-        ((1.0, 1.0), (1.0, 1.0), 8.0),
-    ],
-)
-def test_the_ellipse_polygon_covers_its_ellipse(a, b, string: float, sides: int) -> None:
-    a, b = np.array(a), np.array(b)
-    polygon = ellipse_polygon(a, b, string, sides)
-    assert polygon.is_valid
-    assert len(polygon.exterior.coords) == sides + 1
-    # The ellipse by its axes: |p - a| + |p - b| = string on its boundary.
-    major = 0.5 * string
-    focal = 0.5 * float(np.hypot(*(b - a)))
-    minor = math.sqrt(major**2 - focal**2)
-    angle = math.atan2(*(b - a)[::-1])
-    t = np.linspace(0.0, 2 * math.pi, 721)
-    local = np.column_stack([major * np.cos(t), minor * np.sin(t)])
-    c, s = math.cos(angle), math.sin(angle)
-    points = 0.5 * (a + b) + local @ np.array([[c, s], [-s, c]])
-    np.testing.assert_allclose(np.hypot(*(points - a).T) + np.hypot(*(points - b).T), string)
-    assert polygon.buffer(1e-9).covers(shapely.multipoints(points))
-    area = math.pi * major * minor
-    assert polygon.area >= area
-    if sides >= 24:
-        assert polygon.area < 1.05 * area
-        assert polygon.area == pytest.approx(area * sides * math.tan(math.pi / sides) / math.pi)
-
-
 def test_a_free_straight_segment_is_the_plan_and_vg_considers_every_obstacle() -> None:
     # Start (0, 4) to (60, 4): the equilateral space at 20 degrees reaches 30 tan 20 =
     # 10.9 m off the base line at its middle. One obstacle inside it, beside the segment;
@@ -1009,47 +975,37 @@ def _on_ring(angle_deg: float, radius: float) -> np.ndarray:
     st.floats(41, 49),
     st.sampled_from(["esovg", "vg"]),
 )
-def test_a_plan_in_the_clipped_region_is_the_shortest_in_the_whole(a, ra, b, rb, method) -> None:
+def test_a_hinted_plan_on_the_ring_is_the_shortest_in_the_whole(a, ra, b, rb, method) -> None:
     assert shapely.get_num_coordinates(RING) > PlanningSettings().clip_min_vertices
     start, goal = _on_ring(a, ra), _on_ring(b, rb)
     obstacles = obstacles_of(RING_CARS)
-    free = [not p.covers(Point(*q)) for p in RING_CARS for q in (start, goal)]
-    regions = []
+    hints = []
+    plan = PreparedObstacles.plan
 
-    def spy(polygons, region=None, check=True):
-        regions.append(region)
-        return prepare(polygons, region, check)
+    def spy(self, *args, **kwargs):
+        hints.append(kwargs.get("length_hint"))
+        return plan(self, *args, **kwargs)
 
-    with mock.patch.object(planning, "prepare", spy):
+    with mock.patch.object(PreparedObstacles, "plan", spy):
         result = Planner(Start(start, obstacles, 0), RING, PlanningSettings(method=method)).plan_to(
             goal, PlanChoice()
         )
-    whole = prepare(RING_CARS, RING).plan(start, goal, method="vg")
+    whole = prepare(RING_CARS, RING).plan(start, goal, method="vg", length_hint=math.inf)
     assert result.status == whole.status
-    if all(free) and whole.found:
+    if whole.found:
         assert result.length == pytest.approx(whole.length, rel=1e-9, abs=1e-9)
-    if len(regions) > 1:  # a clipped plan was made: in the ellipse, within the ring
-        assert regions[1].area < RING.area
-        assert RING.buffer(1e-9).covers(regions[1])
+    if hints:  # not answered by the straight segment: hinted with the ellipse's string
+        assert hints == [pytest.approx(1.25 * float(np.hypot(*(goal - start))) + 10.0)]
 
 
-def test_a_clipped_plan_answers_a_short_query_on_the_ring() -> None:
+def test_a_hinted_plan_answers_a_short_query_on_the_ring_with_fewer_corners() -> None:
     start, goal = _on_ring(0.0, 45.0), _on_ring(60.0, 43.0)  # past the car at 30 degrees
-    regions = []
-
-    def spy(polygons, region=None, check=True):
-        regions.append(region)
-        return prepare(polygons, region, check)
-
-    with mock.patch.object(planning, "prepare", spy):
-        planner = Planner(Start(start, obstacles_of(RING_CARS), 0), RING, PlanningSettings())
-        result = planner.plan_to(goal, PlanChoice())
-    assert len(regions) == 2
-    assert regions[0] is RING
-    assert shapely.get_num_coordinates(regions[1]) < shapely.get_num_coordinates(RING)
-    whole = prepare(RING_CARS, RING).plan(start, goal, method="vg")
+    planner = Planner(Start(start, obstacles_of(RING_CARS), 0), RING, PlanningSettings())
+    result = planner.plan_to(goal, PlanChoice())
+    whole = prepare(RING_CARS, RING).plan(start, goal, method="esovg")
     assert result.length == pytest.approx(whole.length, rel=1e-12)
     assert result.length <= 1.25 * float(np.hypot(*(goal - start))) + 10.0
+    assert result.n_nodes < whole.n_nodes / 2  # the corners far round the ring are left out
 
 
 def test_a_stalled_car_close_ahead_sends_the_plan_to_another_lane() -> None:

@@ -140,10 +140,10 @@ def test_vg_inherits_esovg_except_method() -> None:
 
 def test_settings_are_floats(tmp_path: Path) -> None:
     # The TOML files may write float settings as integers; the dataclasses hold floats.
-    path = write(tmp_path / "a.toml", CLASS + "[planning]\nrho_deg = 30\nellipse_sides = 12\n")
+    path = write(tmp_path / "a.toml", CLASS + "[planning]\nrho_deg = 30\nclip_min_vertices = 12\n")
     planning = load_agent_preset(path).settings.planning
     assert type(planning.rho_deg) is float
-    assert type(planning.ellipse_sides) is int
+    assert type(planning.clip_min_vertices) is int
 
 
 # ---------------------------------------------------------------------------------------------

@@ -2,8 +2,8 @@
 
 World frame, m. Every plan first tries the straight segment (free: it is the shortest path,
 for every method, the full VG's included), then ESOVG (or the full VG) in the planning
-region, first clipped to an ellipse around start and goal where the region has many
-vertices (a roundabout's circles).
+region, first over the corners within an ellipse around start and goal where the region
+has many vertices (a roundabout's circles).
 """
 
 from __future__ import annotations
@@ -14,7 +14,6 @@ from dataclasses import dataclass, field
 
 import numpy as np
 import shapely
-from shapely.geometry import Polygon
 
 from esovg_drive.convex import contains
 from esovg_drive.driving.perception import Region
@@ -87,24 +86,6 @@ def start_point(centre: FloatArray, obstacles: Obstacles, region: Region | None)
     return Start(start, obstacles.without(~inside), int(inside.sum()))
 
 
-def ellipse_polygon(
-    focus_a: FloatArray, focus_b: FloatArray, string_m: float, sides: int
-) -> Polygon:
-    """A polygon of ``sides`` sides containing the ellipse ``{p : |p-a| + |p-b| <= string_m}``:
-    the affine image of a regular polygon circumscribed about the unit circle."""
-    centre = 0.5 * (focus_a + focus_b)
-    half_focal = 0.5 * float(np.hypot(*(focus_b - focus_a)))
-    major = 0.5 * string_m
-    minor = math.sqrt(max(major * major - half_focal * half_focal, 0.0))
-    axis = focus_b - focus_a
-    angle = math.atan2(axis[1], axis[0]) if half_focal > 0 else 0.0
-    theta = np.arange(sides) * (2 * np.pi / sides)
-    scale = 1.0 / math.cos(math.pi / sides)
-    x, y = major * scale * np.cos(theta), minor * scale * np.sin(theta)
-    c, s = math.cos(angle), math.sin(angle)
-    return Polygon(np.column_stack([centre[0] + c * x - s * y, centre[1] + s * x + c * y]))
-
-
 class Planner:
     """Plans of one step: the obstacles and region are prepared once, on the first plan."""
 
@@ -117,12 +98,12 @@ class Planner:
     def plan_to(self, goal: FloatArray, choice: PlanChoice) -> PlanResult:
         """The exact shortest path from the start to ``goal``; timings added to ``choice``.
 
-        In a region of more than ``clip_min_vertices`` vertices the plan is first made in
-        the region clipped to the ellipse of string ``U = clip_detour |goal - start| +
-        clip_slack_m``, every point of which lies on some path no longer than ``U``: a path
-        found there no longer than ``U`` is the shortest in the whole region too (the
-        shortest there is no longer, so it lies in the ellipse). ``"vg"`` reports every
-        obstacle as considered, as the full graph does, also for the straight segment.
+        In a region of more than ``clip_min_vertices`` vertices the plan is first made over
+        the graph's corners within the ellipse of string ``U = clip_detour |goal - start| +
+        clip_slack_m`` (the planner's ``length_hint``): a path found there no longer than
+        ``U`` is the shortest in the whole region, else the plan is made in full. ``"vg"``
+        reports every obstacle as considered, as the full graph does, also for the
+        straight segment.
         """
         s = self.settings
         start = self.start.point
@@ -142,19 +123,13 @@ class Planner:
             choice.n_straight += 1
             self._add(choice, direct, scene.prepare_s - before)
             return direct
-        kwargs = {"method": s.method, "rho": s.rho_deg, "rho_step": s.rho_step_deg}
+        hint = math.inf
         region = self.region
         if region is not None and shapely.get_num_coordinates(region) > s.clip_min_vertices:
-            bound = s.clip_detour * float(np.hypot(*(goal - start))) + s.clip_slack_m
-            clipped = region.intersection(ellipse_polygon(start, goal, bound, s.ellipse_sides))
-            if clipped.geom_type in ("Polygon", "MultiPolygon") and not clipped.is_empty:
-                small = prepare(self.start.obstacles.polygons, clipped, check=False)
-                result = small.plan(start, goal, **kwargs)  # type: ignore[arg-type]
-                self._add(choice, result, small.prepare_s)
-                if result.found and result.length <= bound:
-                    choice.phases_s[0] += scene.prepare_s - before
-                    return result
-        result = scene.plan(start, goal, **kwargs)  # type: ignore[arg-type]
+            hint = s.clip_detour * float(np.hypot(*(goal - start))) + s.clip_slack_m
+        result = scene.plan(
+            start, goal, s.method, s.rho_deg, s.rho_step_deg, length_hint=hint  # type: ignore[arg-type]
+        )
         self._add(choice, result, scene.prepare_s - before)
         return result
 

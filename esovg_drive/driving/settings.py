@@ -168,7 +168,8 @@ class TargetSettings(_Checked):
 
 @dataclass(frozen=True)
 class PlanningSettings(_Checked):
-    """ESOVG (or the full VG) to each target; a region with many vertices is clipped first."""
+    """ESOVG (or the full VG) to each target; in a region with many vertices, over the
+    corners near the way first."""
 
     method: str = _choice(
         "esovg",
@@ -180,7 +181,8 @@ class PlanningSettings(_Checked):
     clip_min_vertices: int = _int(
         60,
         "[0, 1000000000]",
-        "Regions with more vertices are first clipped to an ellipse around start and goal.",
+        "In regions with more vertices a plan first keeps only the graph's corners within "
+        "an ellipse around start and goal (the planner's ``length_hint``).",
     )
     clip_detour: float = _num(
         1.25,
@@ -188,7 +190,6 @@ class PlanningSettings(_Checked):
         "The ellipse's string is this times the start-goal distance plus ``clip_slack_m``.",
     )
     clip_slack_m: float = _num(10.0, "[0, inf)", "Slack added to the ellipse's string.")
-    ellipse_sides: int = _int(24, "[3, 1000]", "Sides of the polygon circumscribing the ellipse.")
 
 
 @dataclass(frozen=True)
