@@ -16,7 +16,7 @@ STATIC_RESULTS = ("static.csv", "static.md", "static_header.json", "fig4_*.png",
 SIM_RESULTS = (
     "sim.csv", "sim_summary.csv", "sim_pairs.csv", "sim.md", "sim_header.json",
     "latency_vs_vehicles.png", "latency_cdf.png", "considered_vs_total.png",
-    "runs/*/episodes.csv", "runs/*/steps.csv", "runs/*/run.json",
+    "latency_vs_obstacles.png", "runs/*/episodes.csv", "runs/*/steps.csv", "runs/*/run.json",
 )  # fmt: skip
 SOAK_RESULTS = (
     "soak.csv", "soak.json", "soak.png", "run/episodes.csv", "run/steps.csv", "run/run.json",
@@ -172,14 +172,14 @@ def _run_static(args: argparse.Namespace) -> int:
 def _add_sim_parser(bench_sub: argparse._SubParsersAction) -> None:
     p = bench_sub.add_parser(
         "sim",
-        help="closed-loop replanning latency in highway-env: traffic density, env presets, "
-        "planners, horizons",
+        help="closed-loop replanning latency in highway-env: traffic density, obstacle count, "
+        "env presets, planners, horizons",
     )
     p.add_argument(
         "--quick",
         action="store_true",
-        help="small version: 10, 50 and 150 vehicles, rho 20 and VG, 1 seed, 30 steps "
-        "(about a minute)",
+        help="small version: every scenario preset once, 10, 50 and 150 vehicles, 100 and 400 "
+        "obstacles, rho 20 and VG, horizon 60, 1 seed, 30 steps (a few minutes)",
     )
     p.add_argument(
         "--vehicles",
@@ -189,11 +189,18 @@ def _add_sim_parser(bench_sub: argparse._SubParsersAction) -> None:
         "(default: 10,25,50,100,150)",
     )
     p.add_argument(
+        "--obstacles",
+        type=_int_list,
+        default=None,
+        help="obstacles_count values of the obstacles preset, its clutter starting 30 m ahead, "
+        "comma-separated, '' for none (default: 50,100,200,400; quick: 100,400)",
+    )
+    p.add_argument(
         "--envs",
         type=_str_list,
         default=None,
         help="further env presets at their defaults, comma-separated, '' for none "
-        "(default: merge,roundabout,highway-dense)",
+        "(default: merge,roundabout,highway-dense,intersection,exit,racetrack,two-way,u-turn)",
     )
     p.add_argument(
         "--rhos",
@@ -206,7 +213,8 @@ def _add_sim_parser(bench_sub: argparse._SubParsersAction) -> None:
         "--horizons",
         type=_float_list,
         default=None,
-        help="target horizons in metres (default: 60,120: the preset's and a longer one)",
+        help="target horizons in metres (default: 60,120: the preset's and a longer one; "
+        "quick: 60)",
     )
     p.add_argument(
         "--seeds", type=int, default=None, help="episodes per configuration (default: 3)"
@@ -228,12 +236,29 @@ def _add_sim_parser(bench_sub: argparse._SubParsersAction) -> None:
     _add_output_args(p, Path("results/bench-sim"))
 
 
+#: The ``bench sim`` option of each ``SimSettings`` field it sets.
+_SIM_FLAGS = {
+    "vehicles": "--vehicles", "obstacles": "--obstacles", "envs": "--envs", "rhos_deg": "--rhos",
+    "horizons_m": "--horizons", "n_seeds": "--seeds", "first_seed": "--seed",
+    "max_steps": "--max-steps", "workers": "--workers",
+}  # fmt: skip
+
+
+def _with_flag(exc: Exception, flags: dict[str, str]) -> str:
+    """A settings error ``"field: why"`` as ``"--flag (field): why"`` when an option sets
+    that field, so that the one-line error names what to change on the command line."""
+    text = str(exc)
+    field, sep, why = text.partition(": ")
+    return f"{flags[field]} ({field}): {why}" if sep and field in flags else text
+
+
 def _run_sim(args: argparse.Namespace) -> int:
     from esovg_drive.bench.records import command_clock
     from esovg_drive.bench.sim import SimSettings, run_sim
 
     chosen = {
         "vehicles": args.vehicles,
+        "obstacles": args.obstacles,
         "envs": args.envs,
         "rhos_deg": args.rhos,
         "horizons_m": args.horizons,
@@ -245,7 +270,7 @@ def _run_sim(args: argparse.Namespace) -> int:
     try:
         settings = SimSettings.quick(**overrides) if args.quick else SimSettings(**overrides)
     except ValueError as exc:
-        return _fail(exc)
+        return _fail(_with_flag(exc, _SIM_FLAGS))
     problem = _output_error(args.out, SIM_RESULTS, args.overwrite)
     if problem:
         return _fail(problem)
@@ -359,7 +384,8 @@ def _add_bench_parser(sub: argparse._SubParsersAction) -> None:
     bench.add_argument(
         "--full",
         action="store_true",
-        help="full sizes instead of the quick ones (static: minutes; sim: 15-35 min on 2 cores)",
+        help="full sizes instead of the quick ones (static: minutes; sim: an hour or more on 2 "
+        "cores)",
     )
     bench.add_argument(
         "--out",

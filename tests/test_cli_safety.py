@@ -427,7 +427,8 @@ def test_a_planning_agent_fills_the_path_columns(earlier: Path) -> None:
 @pytest.fixture(scope="module")
 def tiny_sim(tmp_path_factory: pytest.TempPathFactory) -> tuple[Path, str]:
     out = tmp_path_factory.mktemp("sim")
-    args = ["bench", "sim", "--vehicles", "5", "--envs", "", "--rhos", "20", "--horizons", "60"]
+    args = ["bench", "sim", "--vehicles", "5", "--envs", "", "--obstacles", ""]
+    args += ["--rhos", "20", "--horizons", "60"]
     args += ["--seeds", "1", "--max-steps", "3", "--no-progress", "--out", str(out)]
     import contextlib
     import io

@@ -1,8 +1,10 @@
 """Closed-loop replanning latency: the planner inside highway-env, swept in one run.
 
 Every configuration is one call of :func:`esovg_drive.runner.run` on the same seeds: an env
-variant (the ``highway`` preset at each traffic density via ``vehicles_count``, and the other
-env presets at their defaults) times a planner (ESOVG at each opening angle, and the full
+variant (the ``highway`` preset at each traffic density via ``vehicles_count``, the
+``obstacles`` preset at each ``obstacles_count`` with its clutter moved to
+``SimSettings.clutter_start_m`` ahead of the ego, and the other env presets at their
+defaults) times a planner (ESOVG at each opening angle, and the full
 visibility graph) times a target horizon (``TargetSettings.horizon_m``). Each run writes its
 own ``episodes.csv``/``steps.csv``/``run.json`` under ``out/runs/<config>/``; this module
 reduces the step logs to latency percentiles and the phase split, and checks that ESOVG and
@@ -17,8 +19,10 @@ Files in ``out``:
 * ``sim_pairs.csv``: each ESOVG configuration against the VG one of the same world, step by
   step (:data:`PAIR_FIELDS`): the share of steps decided by the free straight segment, and
   the latency ratios over all steps and over the steps where both needed a graph;
-* ``sim.md``: the pooled table, the density table, the pairs and the trajectory check;
-* ``latency_vs_vehicles.png``, ``latency_cdf.png``, ``considered_vs_total.png``.
+* ``sim.md``: the pooled table, the density table, the obstacle-count table, the pairs and
+  the trajectory check;
+* ``latency_vs_vehicles.png``, ``latency_cdf.png``, ``considered_vs_total.png``, and
+  ``latency_vs_obstacles.png`` when the sweep has obstacle counts.
 
 Both agents take the same shortcut: when the straight segment to a target is free it is the
 shortest path, answered with no graph (``straight`` in ``steps.csv``). On such steps ESOVG
@@ -52,16 +56,21 @@ from esovg_drive.bench.records import (
     write_json_atomic,
     write_text_atomic,
 )
+from esovg_drive.bench.sim_configs import CLUTTER_START_M as CLUTTER_START_M
 from esovg_drive.bench.sim_configs import FULL_ENVS as FULL_ENVS
 from esovg_drive.bench.sim_configs import FULL_HORIZONS as FULL_HORIZONS
 from esovg_drive.bench.sim_configs import FULL_MAX_STEPS as FULL_MAX_STEPS
+from esovg_drive.bench.sim_configs import FULL_OBSTACLES as FULL_OBSTACLES
 from esovg_drive.bench.sim_configs import FULL_RHOS as FULL_RHOS
 from esovg_drive.bench.sim_configs import FULL_SEEDS as FULL_SEEDS
 from esovg_drive.bench.sim_configs import FULL_VEHICLES as FULL_VEHICLES
+from esovg_drive.bench.sim_configs import QUICK_HORIZONS as QUICK_HORIZONS
 from esovg_drive.bench.sim_configs import QUICK_MAX_STEPS as QUICK_MAX_STEPS
+from esovg_drive.bench.sim_configs import QUICK_OBSTACLES as QUICK_OBSTACLES
 from esovg_drive.bench.sim_configs import QUICK_RHOS as QUICK_RHOS
 from esovg_drive.bench.sim_configs import QUICK_SEEDS as QUICK_SEEDS
 from esovg_drive.bench.sim_configs import QUICK_VEHICLES as QUICK_VEHICLES
+from esovg_drive.bench.sim_configs import EnvVariant as EnvVariant
 from esovg_drive.bench.sim_configs import SimConfig, SimSettings, configurations
 from esovg_drive.bench.sim_configs import env_variants as env_variants
 from esovg_drive.bench.sim_pairs import PAIR_FIELDS, TrajectoryCheck, check_trajectories, pair_rows
@@ -73,6 +82,7 @@ from esovg_drive.bench.sim_steps import needs_graph as needs_graph
 from esovg_drive.bench.sim_steps import read_episodes, read_steps
 from esovg_drive.bench.sim_tables import FIELDS, config_rows, markdown_tables, terminal_summary
 from esovg_drive.bench.sim_tables import density_rows as density_rows
+from esovg_drive.bench.sim_tables import obstacle_rows as obstacle_rows
 from esovg_drive.bench.sim_tables import trajectory_summary as trajectory_summary
 
 

@@ -21,7 +21,7 @@ from esovg_drive.bench.sim_steps import _mean, _pct, _ratio, _round, _RunSteps, 
 #: Columns of ``sim_pairs.csv``: an ESOVG configuration against VG in the same world, over
 #: the steps both episodes of a seed made (paired by episode and step index).
 PAIR_FIELDS = (
-    "config", "vg_config", "env", "vehicles", "planner", "horizon_m", "steps",
+    "config", "vg_config", "env", "vehicles", "obstacles", "planner", "horizon_m", "steps",
     "esovg_straight_share", "vg_straight_share", "straight_agree",
     "esovg_p50_ms", "vg_p50_ms", "p50_ratio", "p99_ratio",
     "graph_steps", "esovg_graph_p50_ms", "vg_graph_p50_ms", "graph_p50_ratio",
@@ -133,6 +133,7 @@ def _pair_row(c: SimConfig, vg: SimConfig, pairs: Sequence[_Pair]) -> dict[str, 
             "vg_config": vg.name,
             "env": c.env_name,
             "vehicles": c.vehicles if c.vehicles is not None else "",
+            "obstacles": c.obstacles if c.obstacles is not None else "",
             "planner": c.planner,
             "horizon_m": c.horizon_m,
             "steps": len(pairs),

@@ -1,8 +1,9 @@
-"""The figures of ``bench sim``: latency against traffic density, the latency distribution,
-and the obstacles ESOVG considered against the total.
+"""The figures of ``bench sim``: latency against traffic density and against the obstacle
+count, the latency distribution, and the obstacles ESOVG considered against the total.
 
-:func:`write_plots` writes ``latency_vs_vehicles.png``, ``latency_cdf.png`` and
-``considered_vs_total.png``. Figures are made without pyplot: they render with Agg and leave
+:func:`write_plots` writes ``latency_vs_vehicles.png``, ``latency_cdf.png``,
+``considered_vs_total.png`` and, when the sweep has obstacle counts,
+``latency_vs_obstacles.png``. Figures are made without pyplot: they render with Agg and leave
 the global backend alone (a notebook calling ``run_sim`` keeps its inline backend).
 """
 
@@ -10,7 +11,7 @@ from __future__ import annotations
 
 import statistics
 from collections import defaultdict
-from collections.abc import Mapping, Sequence
+from collections.abc import Callable, Mapping, Sequence
 from pathlib import Path
 from typing import Any
 
@@ -28,20 +29,33 @@ def _plain_log_ticks(axis: Any) -> None:
     axis.set_minor_formatter(ticker.LogFormatter())
 
 
+_Count = Callable[[SimConfig], int]
+"""The x of a variant's point: its vehicles or its obstacles."""
+
+
+def _vehicles(c: SimConfig) -> int:
+    return c.vehicles or 0
+
+
+def _obstacles(c: SimConfig) -> int:
+    return c.obstacles or 0
+
+
 def _latency_panel(
     ax: Any,
     names: Sequence[str],
     title: str,
-    density: Sequence[SimConfig],
+    variants: Sequence[SimConfig],
     by: Mapping[str, Mapping[str, Any]],
-    settings: SimSettings,
+    count: _Count,
+    xlabel: str,
     h0: float,
 ) -> None:
-    """p50 and p99 against vehicles for each planner of ``names``, and env.step's p50."""
+    """p50 and p99 (ms) against ``count`` for each planner of ``names``, and env.step's p50."""
     env_line: dict[int, list[float]] = defaultdict(list)
     for k, name in enumerate(names):
-        cs = sorted((c for c in density if c.planner == name), key=lambda c: c.vehicles or 0)
-        xs = [c.vehicles for c in cs]
+        cs = sorted((c for c in variants if c.planner == name), key=count)
+        xs = [count(c) for c in cs]
         colour = f"C{k}"
         ax.plot(
             xs, [by[c.name]["plan_p50_ms"] for c in cs], "o-", color=colour, label=f"{name} p50"
@@ -54,7 +68,7 @@ def _latency_panel(
             label=f"{name} p99",
         )
         for c in cs:
-            env_line[c.vehicles or 0].append(by[c.name]["env_step_p50_ms"])
+            env_line[count(c)].append(by[c.name]["env_step_p50_ms"])
     if env_line:
         counts = sorted(env_line)
         ax.plot(
@@ -66,28 +80,32 @@ def _latency_panel(
         )
     ax.set_yscale("log")
     _plain_log_ticks(ax.yaxis)
-    ax.set_xlabel(f"vehicles ({settings.density_env})")
+    ax.set_xlabel(xlabel)
     ax.set_title(f"{title}, horizon {h0:g} m")
     ax.grid(alpha=0.3, which="both")
     ax.legend(fontsize=8)
 
 
-def _latency_vs_vehicles(
-    density: Sequence[SimConfig],
+def _latency_vs_count(
+    variants: Sequence[SimConfig],
     by: Mapping[str, Mapping[str, Any]],
     esovg_planners: Sequence[str],
     settings: SimSettings,
     h0: float,
     path: Path,
+    count: _Count = _vehicles,
+    xlabel: str = "",
 ) -> Path:
-    """Latency versus vehicles: ESOVG (each rho) and VG side by side, p50 and p99."""
+    """Latency versus the varied count of ``variants`` (vehicles by default): ESOVG (each
+    rho) and VG side by side, p50 and p99."""
     from matplotlib.figure import Figure
 
     fig = Figure(figsize=(10, 4))
     axes = fig.subplots(1, 2, sharey=True)
     panels = [(axes[0], esovg_planners, "ESOVG"), (axes[1], ["vg"] if settings.vg else [], "VG")]
+    xlabel = xlabel or f"vehicles ({settings.density_env})"
     for ax, names, title in panels:
-        _latency_panel(ax, names, title, density, by, settings, h0)
+        _latency_panel(ax, names, title, variants, by, count, xlabel, h0)
     axes[0].set_ylabel("per-step planning time (ms, log scale)")
     fig.tight_layout()
     fig.savefig(path, dpi=120)
@@ -177,16 +195,24 @@ def write_plots(
     settings: SimSettings,
     out: Path,
 ) -> tuple[Path, ...]:
-    """The three figures of a sweep, into ``out``; returns their paths."""
+    """The figures of a sweep, into ``out``; returns their paths. ``latency_vs_obstacles.png``
+    only when the sweep has obstacle-count variants (``SimSettings.obstacles``)."""
     h0 = float(settings.horizons_m[0])
     by = {r["config"]: r for r in pooled}
     density = [c for c in configs if c.is_density and c.horizon_m == h0]
+    clutter = [c for c in configs if c.is_clutter and c.horizon_m == h0]
     planners = list(dict.fromkeys(c.planner for c in configs))
     esovg_planners = [p for p in planners if p != "vg"]
-    return (
-        _latency_vs_vehicles(
+    plots = [
+        _latency_vs_count(
             density, by, esovg_planners, settings, h0, out / "latency_vs_vehicles.png"
         ),
         _latency_cdf(configs, density, steps, settings, h0, out / "latency_cdf.png"),
         _considered_vs_total(configs, esovg_planners, steps, out / "considered_vs_total.png"),
-    )
+    ]
+    if clutter:
+        where = f"obstacles_count ({settings.clutter_env}, from {settings.clutter_start_m:g} m)"
+        path = out / "latency_vs_obstacles.png"
+        plot = _latency_vs_count(clutter, by, esovg_planners, settings, h0, path, _obstacles, where)
+        plots.append(plot)
+    return tuple(plots)

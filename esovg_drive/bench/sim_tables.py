@@ -1,9 +1,9 @@
 """The rows of ``sim.csv`` and the text of ``bench sim``: ``sim.md`` and the terminal summary.
 
 :func:`config_rows` gives the per-seed and pooled rows of a configuration (:data:`FIELDS`);
-:func:`markdown_tables` the tables of ``sim.md`` (per configuration, traffic density, ESOVG
-against VG, the trajectory check); :func:`terminal_summary` the narrow summary printed at the
-end. Re-exported by :mod:`esovg_drive.bench.sim`.
+:func:`markdown_tables` the tables of ``sim.md`` (per configuration, traffic density, obstacle
+count, ESOVG against VG, the trajectory check); :func:`terminal_summary` the narrow summary
+printed at the end. Re-exported by :mod:`esovg_drive.bench.sim`.
 """
 
 from __future__ import annotations
@@ -18,8 +18,8 @@ from esovg_drive.bench.sim_steps import PHASES, _mean, _ratio, _round, latency_s
 from esovg_drive.presets import load_env_preset
 
 FIELDS = (
-    "config", "env", "env_preset", "vehicles", "planner", "method", "rho_deg", "horizon_m",
-    "seed", "steps", "failed", "crashed", "offroad", "mean_speed_mps",
+    "config", "env", "env_preset", "vehicles", "obstacles", "planner", "method", "rho_deg",
+    "horizon_m", "seed", "steps", "failed", "crashed", "offroad", "mean_speed_mps",
     "plan_p50_ms", "plan_p95_ms", "plan_p99_ms", "plan_max_ms", "plan_mean_ms",
     "env_step_p50_ms", "env_step_p99_ms",
     *(f"{p}_{s}_ms" for p in PHASES for s in ("p50", "mean")),
@@ -36,6 +36,7 @@ def _config_cells(c: SimConfig) -> dict[str, Any]:
         "env": c.env_name,
         "env_preset": c.env_preset,
         "vehicles": c.vehicles if c.vehicles is not None else "",
+        "obstacles": c.obstacles if c.obstacles is not None else "",
         "planner": c.planner,
         "method": c.method,
         "rho_deg": c.rho_deg if c.rho_deg is not None else "",
@@ -166,6 +167,32 @@ def _density_table(density: Sequence[Mapping[str, Any]], settings: SimSettings) 
     return out
 
 
+def _obstacles_table(rows: Sequence[Mapping[str, Any]], settings: SimSettings) -> list[str]:
+    """ESOVG at the first opening angle against VG at each obstacle count
+    (:func:`obstacle_rows`)."""
+    out = [
+        f"**ESOVG vs VG by obstacle count ({settings.clutter_env}, clutter from "
+        f"{settings.clutter_start_m:g} m ahead, ESOVG at rho={settings.rhos_deg[0]:g}° versus "
+        "VG; `considered / total`: ESOVG's mean obstacles per step)**",
+        "",
+        "| obstacles | horizon (m) | ESOVG p50 | VG p50 | ESOVG / VG p50 | ESOVG p99 | VG p99 "
+        "| ESOVG / VG p99 | considered / total | straight | graph steps "
+        "| ESOVG / VG p50 on graph steps | env.step p50 | same as VG |",
+        "|---" * 14 + "|",
+    ]
+    for d in rows:
+        same = {True: "yes", False: "NO", "": "-"}[d["same_trajectory_as_vg"]]
+        out.append(
+            f"| {d['obstacles']} | {d['horizon_m']:g} | {_f(d['esovg_p50_ms'], 3)} "
+            f"| {_f(d['vg_p50_ms'], 3)} | {_f(d['p50_ratio'], 3)} | {_f(d['esovg_p99_ms'], 3)} "
+            f"| {_f(d['vg_p99_ms'], 3)} | {_f(d['p99_ratio'], 3)} "
+            f"| {_f(d['considered_mean'], 1)} / {_f(d['total_mean'], 1)} "
+            f"| {_f(d['straight_share'], 3)} | {d['graph_steps']} "
+            f"| {_f(d['graph_p50_ratio'], 3)} | {_f(d['env_step_p50_ms'])} | {same} |"
+        )
+    return out
+
+
 def _pairs_table(pairs: Sequence[Mapping[str, Any]]) -> list[str]:
     """Every ESOVG configuration against VG on the same steps (:func:`pair_rows`)."""
     out = [
@@ -197,12 +224,15 @@ def markdown_tables(
     settings: SimSettings,
     pairs: Sequence[Mapping[str, Any]] = (),
 ) -> str:
-    """The pooled table per configuration, the density table, the ESOVG-VG pairs (see
-    :func:`pair_rows`) and the trajectory check."""
+    """The pooled table per configuration, the density and obstacle-count tables, the
+    ESOVG-VG pairs (see :func:`pair_rows`) and the trajectory check."""
     out = [_intro(settings), "", *_config_table(pooled)]
     density = density_rows(pooled, settings, pairs)
     if density:
         out += ["", *_density_table(density, settings)]
+    clutter = obstacle_rows(pooled, settings, pairs)
+    if clutter:
+        out += ["", *_obstacles_table(clutter, settings)]
     if pairs:
         out += ["", *_pairs_table(pairs)]
     out += ["", trajectory_summary(checks)]
@@ -250,6 +280,48 @@ def terminal_summary(
     return "\n".join(out) + "\n"
 
 
+def _versus_rows(
+    pooled: Sequence[Mapping[str, Any]],
+    settings: SimSettings,
+    pairs: Sequence[Mapping[str, Any]],
+    variants: Sequence[tuple[int, str]],
+) -> list[tuple[int, float, Mapping[str, Any], Mapping[str, Any], dict[str, Any]]]:
+    """(count, horizon, ESOVG row, VG row, common cells) for each ``(count, env name)`` of
+    ``variants`` and each horizon (horizons outer), for the first opening angle; variants
+    without both rows are left out. The cells: p50 and p99 (ms) of both and their ratios, the
+    mean env.step p50, each planner's share of it, the straight share and, from ``pairs``
+    (:func:`pair_rows`), the graph steps and the ESOVG / VG p50 ratio on them."""
+    if not settings.rhos_deg or not settings.vg:
+        return []
+    first = f"esovg-r{_fmt_num(settings.rhos_deg[0])}"
+    by = {(r["env"], r["horizon_m"], r["planner"]): r for r in pooled}
+    paired = {p["config"]: p for p in pairs}
+    out = []
+    for h in settings.horizons_m:
+        for n, env_name in variants:
+            es, vg = by.get((env_name, float(h), first)), by.get((env_name, float(h), "vg"))
+            if es is None or vg is None:
+                continue
+            pair = paired.get(es["config"], {})
+            cells = {
+                "horizon_m": float(h),
+                "esovg_p50_ms": es["plan_p50_ms"],
+                "vg_p50_ms": vg["plan_p50_ms"],
+                "p50_ratio": _ratio(es["plan_p50_ms"], vg["plan_p50_ms"]),
+                "esovg_p99_ms": es["plan_p99_ms"],
+                "vg_p99_ms": vg["plan_p99_ms"],
+                "p99_ratio": _ratio(es["plan_p99_ms"], vg["plan_p99_ms"]),
+                "env_step_p50_ms": _mean([es["env_step_p50_ms"], vg["env_step_p50_ms"]]),
+                "esovg_share": es["plan_share_of_env_step"],
+                "vg_share": vg["plan_share_of_env_step"],
+                "straight_share": es["straight_share"],
+                "graph_steps": pair.get("graph_steps", ""),
+                "graph_p50_ratio": pair.get("graph_p50_ratio", math.nan),
+            }
+            out.append((n, float(h), es, vg, cells))
+    return out
+
+
 def density_rows(
     pooled: Sequence[Mapping[str, Any]],
     settings: SimSettings,
@@ -257,41 +329,39 @@ def density_rows(
 ) -> list[dict[str, Any]]:
     """Vehicles x horizon: ESOVG (first opening angle) and VG p50/p99 and their ratios, and,
     from ``pairs`` (:func:`pair_rows`), the straight share and the ratio on graph steps."""
-    if not settings.rhos_deg or not settings.vg:
+    if not settings.vehicles:
         return []
-    first = f"esovg-r{_fmt_num(settings.rhos_deg[0])}"
     prefix = f"{load_env_preset(settings.density_env).name}-v"
-    by = {(r["env"], r["horizon_m"], r["planner"]): r for r in pooled}
-    paired = {p["config"]: p for p in pairs}
-    rows = []
-    for h in settings.horizons_m:
-        for n in settings.vehicles:
-            es, vg = (
-                by.get((f"{prefix}{n}", float(h), first)),
-                by.get((f"{prefix}{n}", float(h), "vg")),
-            )
-            if es is None or vg is None:
-                continue
-            pair = paired.get(es["config"], {})
-            rows.append(
-                {
-                    "vehicles": n,
-                    "horizon_m": float(h),
-                    "esovg_p50_ms": es["plan_p50_ms"],
-                    "vg_p50_ms": vg["plan_p50_ms"],
-                    "p50_ratio": _ratio(es["plan_p50_ms"], vg["plan_p50_ms"]),
-                    "esovg_p99_ms": es["plan_p99_ms"],
-                    "vg_p99_ms": vg["plan_p99_ms"],
-                    "p99_ratio": _ratio(es["plan_p99_ms"], vg["plan_p99_ms"]),
-                    "env_step_p50_ms": _mean([es["env_step_p50_ms"], vg["env_step_p50_ms"]]),
-                    "esovg_share": es["plan_share_of_env_step"],
-                    "vg_share": vg["plan_share_of_env_step"],
-                    "straight_share": es["straight_share"],
-                    "graph_steps": pair.get("graph_steps", ""),
-                    "graph_p50_ratio": pair.get("graph_p50_ratio", math.nan),
-                }
-            )
-    return rows
+    variants = [(n, f"{prefix}{n}") for n in settings.vehicles]
+    return [
+        {"vehicles": n, **cells}
+        for n, _, _, _, cells in _versus_rows(pooled, settings, pairs, variants)
+    ]
+
+
+def obstacle_rows(
+    pooled: Sequence[Mapping[str, Any]],
+    settings: SimSettings,
+    pairs: Sequence[Mapping[str, Any]] = (),
+) -> list[dict[str, Any]]:
+    """Obstacle count x horizon, from the same pooled rows as :func:`density_rows`: ESOVG
+    (first opening angle) and VG p50/p99 (ms) and their ratios, ESOVG's mean obstacles
+    considered and total per step, the ratio on graph steps (from ``pairs``) and whether every
+    ESOVG episode drove VG's trajectory (``""`` when not checked)."""
+    if not settings.obstacles:
+        return []
+    prefix = f"{load_env_preset(settings.clutter_env).name}-o"
+    variants = [(n, f"{prefix}{n}") for n in settings.obstacles]
+    return [
+        {
+            "obstacles": n,
+            **cells,
+            "considered_mean": es["obstacles_considered_mean"],
+            "total_mean": es["obstacles_total_mean"],
+            "same_trajectory_as_vg": es["same_trajectory_as_vg"],
+        }
+        for n, _, es, _, cells in _versus_rows(pooled, settings, pairs, variants)
+    ]
 
 
 def trajectory_summary(checks: Sequence[TrajectoryCheck]) -> str:
