@@ -17,7 +17,7 @@ from numpy.typing import NDArray
 from shapely.geometry import Polygon
 
 from esovg_drive.convex import HalfPlanes, half_planes
-from esovg_drive.geometry import FloatArray
+from esovg_drive.geometry import FloatArray, IntArray
 
 
 @dataclass(frozen=True)
@@ -102,12 +102,30 @@ def minkowski_sum_symmetric(centers: FloatArray, edges: FloatArray) -> FloatArra
     return vertices - middle + centers[:, None, :]
 
 
-#: How the ego's footprint is summed: exactly, or as its bounding box in each other
-#: vehicle's frame (a conservative bound with 4 instead of 8 vertices per polygon).
-FOOTPRINTS = ("exact", "aligned")
+#: How the ego's footprint is summed: exactly, as its bounding box in each other
+#: vehicle's frame (a conservative bound with 4 instead of 8 vertices per polygon), or
+#: ``"auto"``: the bounding box where it exceeds the exact sum by at most ``max_excess_m``,
+#: exactly elsewhere (a cone or a car at an angle to the ego).
+FOOTPRINTS = ("exact", "aligned", "auto")
+#: The default ``max_excess_m`` of ``"auto"`` (m).
+MAX_EXCESS_M = 0.1
 
 
-def _check_cspace_args(ego: Boxes, margin_m: float, horizon_s: float, footprint: str) -> None:
+def aligned_excess(others: Boxes, ego: Boxes, margin_m: float = 0.0) -> FloatArray:
+    """``(N,)`` how far (m) the ``"aligned"`` polygons reach beyond the exact ones: the
+    Hausdorff distance of the ego's grown footprint to its bounding box in the other's
+    frame, ``L |sin 2d| / 2`` for the ego's grown length ``L`` and heading difference ``d``
+    (a Minkowski sum with the same box keeps it)."""
+    grown = float(max(ego.length[0], ego.width[0])) + 2 * margin_m
+    d = float(ego.heading[0]) - np.asarray(others.heading, dtype=float)
+    return 0.5 * grown * np.abs(np.sin(2 * d))  # type: ignore[no-any-return]
+
+
+def _check_cspace_args(
+    ego: Boxes, margin_m: float, horizon_s: float, footprint: str, max_excess_m: float = 0.0
+) -> None:
+    if not (math.isfinite(max_excess_m) and max_excess_m >= 0):
+        raise ValueError(f"max_excess_m: must be a finite number >= 0, got {max_excess_m}")
     if footprint not in FOOTPRINTS:
         raise ValueError(f"footprint: expected one of {', '.join(FOOTPRINTS)}, got {footprint!r}")
     if len(ego) != 1:
@@ -128,16 +146,19 @@ def cspace_vertices(
     margin_m: float = 0.0,
     horizon_s: float = 0.0,
     footprint: str = "exact",
+    max_excess_m: float = MAX_EXCESS_M,
 ) -> FloatArray:
     """``(N, V, 2)`` vertex rings of the convex C-space obstacles of :func:`cspace_polygons`.
 
     ``V`` is 4 (``"aligned"``, no sweep), 6 (``"aligned"``, swept), 8 (``"exact"``) or
-    10 (``"exact"``, swept); rings may repeat a vertex (a sweep along an edge direction).
-    Either orientation; see :func:`esovg_drive.convex.half_planes` for queries on them.
+    10 (``"exact"``, swept); ``"auto"`` gives 4 or 6 where every ring is aligned, else 8 or
+    10, repeating the last vertex of its aligned rings. Rings may repeat a vertex (a sweep
+    along an edge direction). Either orientation; see
+    :func:`esovg_drive.convex.half_planes` for queries on them.
     """
-    _check_cspace_args(ego, margin_m, horizon_s, footprint)
-    if footprint == "aligned":
-        obstacles = _aligned_obstacles(others, ego, margin_m, horizon_s)
+    _check_cspace_args(ego, margin_m, horizon_s, footprint, max_excess_m)
+    if footprint != "exact":
+        obstacles = cspace_obstacles(others, ego, margin_m, horizon_s, footprint, max_excess_m)
         return obstacles.swept_rings
     n = len(others)
     ego_length = float(ego.length[0]) + 2 * margin_m
@@ -176,14 +197,18 @@ def cspace_obstacles(
     margin_m: float = 0.0,
     horizon_s: float = 0.0,
     footprint: str = "exact",
+    max_excess_m: float = MAX_EXCESS_M,
 ) -> CSpaceObstacles:
     """The obstacles of :func:`cspace_vertices` at horizon 0 and ``horizon_s``, with their
     half-planes; for ``footprint="aligned"`` the half-planes come in closed form (the box's
     four sides, and for a sweep the two sides along the displacement), so all of it costs
-    about as much as the rings alone."""
-    _check_cspace_args(ego, margin_m, horizon_s, footprint)
+    about as much as the rings alone. ``"auto"`` replaces the aligned rows whose
+    :func:`aligned_excess` is above ``max_excess_m`` by exact ones."""
+    _check_cspace_args(ego, margin_m, horizon_s, footprint, max_excess_m)
     if footprint == "aligned":
         return _aligned_obstacles(others, ego, margin_m, horizon_s)
+    if footprint == "auto":
+        return _auto_obstacles(others, ego, margin_m, horizon_s, max_excess_m)
     present_rings = cspace_vertices(others, ego, margin_m, 0.0, footprint)
     present = half_planes(present_rings)
     if horizon_s <= 0:
@@ -265,6 +290,89 @@ def _aligned_obstacles(
     return CSpaceObstacles(present_rings, swept_rings, present, HalfPlanes(normal, offset))
 
 
+def _padded(rings: FloatArray, size: int) -> FloatArray:
+    """Rings of ``size`` vertices, the last vertex repeated."""
+    extra = size - rings.shape[1]
+    if extra == 0:
+        return rings
+    return np.concatenate([rings, np.repeat(rings[:, -1:], extra, axis=1)], axis=1)
+
+
+def _padded_planes(planes: HalfPlanes, size: int) -> HalfPlanes:
+    """``size`` half-planes per polygon, padded with ones every point meets."""
+    extra = size - planes.offset.shape[1]
+    if extra == 0:
+        return HalfPlanes(planes.normal.copy(), planes.offset.copy())
+    normal = np.pad(planes.normal, ((0, 0), (0, extra), (0, 0)))
+    offset = np.pad(planes.offset, ((0, 0), (0, extra)), constant_values=1.0)
+    return HalfPlanes(normal, offset)
+
+
+def _auto_obstacles(
+    others: Boxes, ego: Boxes, margin_m: float, horizon_s: float, max_excess_m: float
+) -> CSpaceObstacles:
+    """Aligned obstacles, with the rows whose excess is above ``max_excess_m`` exact."""
+    aligned = _aligned_obstacles(others, ego, margin_m, horizon_s)
+    rotated = np.flatnonzero(aligned_excess(others, ego, margin_m) > max_excess_m)
+    if len(rotated) == 0:
+        return aligned
+    exact = cspace_obstacles(others.subset(rotated), ego, margin_m, horizon_s, "exact")
+    parts = []
+    for mine, theirs in (
+        (aligned.present_rings, exact.present_rings),
+        (aligned.swept_rings, exact.swept_rings),
+    ):
+        rings = _padded(mine, theirs.shape[1])
+        rings[rotated] = theirs
+        parts.append(rings)
+    planes = []
+    for mine_p, theirs_p in ((aligned.present, exact.present), (aligned.swept, exact.swept)):
+        padded = _padded_planes(mine_p, theirs_p.offset.shape[1])
+        padded.normal[rotated] = theirs_p.normal
+        padded.offset[rotated] = theirs_p.offset
+        planes.append(padded)
+    return CSpaceObstacles(parts[0], parts[1], planes[0], planes[1])
+
+
+def turned_ego(ego: Boxes, slack_rad: float, margin_m: float = 0.0) -> Boxes:
+    """The ego's box grown so that, grown by ``margin_m`` as the C-space does, it holds the
+    ego's box grown by ``margin_m`` and turned by up to ``slack_rad`` either way (< pi/2):
+    the bounding box, in its own frame, of that box rotated by every angle up to
+    ``slack_rad`` (an extent ``a cos t + b sin t`` peaks at ``t = atan(b / a)``, its
+    diagonal, when that angle is within the slack)."""
+    grown_l, grown_w = ego.length + 2 * margin_m, ego.width + 2 * margin_m
+
+    def extent(a: FloatArray, b: FloatArray) -> FloatArray:
+        at_slack = a * math.cos(slack_rad) + b * math.sin(slack_rad)
+        return np.where(np.arctan2(b, a) <= slack_rad, np.hypot(a, b), at_slack)
+
+    length = extent(grown_l, grown_w) - 2 * margin_m
+    width = extent(grown_w, grown_l) - 2 * margin_m
+    return Boxes(ego.center, ego.heading, length, width, ego.speed)
+
+
+def stack_rows(parts: list[tuple[IntArray, CSpaceObstacles]], n: int) -> CSpaceObstacles:
+    """The obstacles of several calls as one, row ``rows[k]`` from part ``k``'s row ``k``;
+    rings padded (last vertex repeated) and half-planes padded (met everywhere) to the
+    largest part's size."""
+    v_present = max(p.present_rings.shape[1] for _, p in parts)
+    v_swept = max(p.swept_rings.shape[1] for _, p in parts)
+    e_present = max(p.present.offset.shape[1] for _, p in parts)
+    e_swept = max(p.swept.offset.shape[1] for _, p in parts)
+    present_rings = np.zeros((n, v_present, 2))
+    swept_rings = np.zeros((n, v_swept, 2))
+    present = HalfPlanes(np.zeros((n, e_present, 2)), np.ones((n, e_present)))
+    swept = HalfPlanes(np.zeros((n, e_swept, 2)), np.ones((n, e_swept)))
+    for rows, part in parts:
+        present_rings[rows] = _padded(part.present_rings, v_present)
+        swept_rings[rows] = _padded(part.swept_rings, v_swept)
+        for out, mine, size in ((present, part.present, e_present), (swept, part.swept, e_swept)):
+            padded = _padded_planes(mine, size)
+            out.normal[rows] = padded.normal
+            out.offset[rows] = padded.offset
+    return CSpaceObstacles(present_rings, swept_rings, present, swept)
+
+
 def polygons_from_vertices(vertices: FloatArray, check: bool = True) -> list[Polygon]:
     """Shapely polygons of convex vertex rings ``(N, V, 2)``. With ``check``, a ring that
     rounding made invalid (a sliver of self-overlap at a zero-length or parallel edge)
@@ -291,6 +399,7 @@ def cspace_polygons(
     margin_m: float = 0.0,
     horizon_s: float = 0.0,
     footprint: str = "exact",
+    max_excess_m: float = MAX_EXCESS_M,
 ) -> list[Polygon]:
     """C-space obstacles of ``others`` for the centre of the single box ``ego``.
 
@@ -303,10 +412,12 @@ def cspace_polygons(
 
     ``footprint="aligned"`` sums the ego's bounding box in each other vehicle's frame
     instead of its footprint: a rectangle (a hexagon when swept) that contains the exact
-    polygon and exceeds it by at most ``L sin|d|`` for a heading difference ``d`` (9 cm at 1
-    degree for a 5 m car), with half the vertices, so half the graph nodes.
+    polygon and exceeds it by ``L |sin 2d| / 2`` for a heading difference ``d`` and the
+    ego's grown length ``L`` (9 cm at 1 degree for a 5 m car), with half the vertices, so
+    half the graph nodes. ``"auto"`` uses it where that is at most ``max_excess_m``, the exact
+    sum elsewhere.
     """
-    vertices = cspace_vertices(others, ego, margin_m, horizon_s, footprint)
+    vertices = cspace_vertices(others, ego, margin_m, horizon_s, footprint, max_excess_m)
     return polygons_from_vertices(vertices, check=footprint != "aligned")
 
 

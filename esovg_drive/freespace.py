@@ -67,6 +67,7 @@ class FreeSpace:
     _rings: Rings | None = field(default=None, init=False)
     _vertex_location: PointLocation | None = field(default=None, init=False)
     _located: NDArray[np.bool_] | None = field(default=None, init=False)
+    _against: NDArray[np.bool_] = field(default_factory=lambda: np.zeros(0, bool), init=False)
     _outside: NDArray[np.bool_] = field(default_factory=lambda: np.zeros(0, bool), init=False)
     _parts: list[PointLocation] = field(default_factory=list, init=False)
     _places: dict[tuple[float, float], Place] = field(default_factory=dict, init=False)
@@ -137,30 +138,24 @@ class FreeSpace:
 
     def vertex_location(self, on: NDArray[np.bool_]) -> PointLocation:
         """The ring vertices of the polygons ``on`` (per owner, region last) located
-        against the other polygons; located once per polygon, as polygons are asked for."""
+        against the polygons ``on`` (and any asked for before): each vertex against each
+        polygon once, as polygons are asked for, so that ESOVG's subsets cost what they
+        hold and a widening only locates the new pairs."""
+        n = self.n_obstacles + 1
         if self._located is None:
-            self._located = np.zeros(self.n_obstacles + 1, dtype=bool)
+            self._located = np.zeros(n, dtype=bool)
+            self._against = np.zeros(n, dtype=bool)
             self._outside = np.zeros(self.rings.n_edges, dtype=bool)
+        rings = self.rings
+        against = self._against | on
         todo = on & ~self._located
+        fresh = on & ~self._against
+        if self._located.any() and fresh.any():  # the located vertices, against the new
+            self._locate(np.flatnonzero(self._located[rings.owner]), fresh)
         if todo.any():
-            rings = self.rings
-            verts = np.flatnonzero(todo[rings.owner])
-            loc = locate_points(
-                rings.vertex[verts], rings, self.region is not None, own=rings.owner[verts]
-            )
-            self._outside[verts] = loc.outside_region
-            self._parts.append(
-                PointLocation(
-                    inside_point=verts[loc.inside_point],
-                    inside_owner=loc.inside_owner,
-                    outside_region=self._outside,
-                    contact_point=verts[loc.contact_point],
-                    contact_edge=loc.contact_edge,
-                    contact_vertex=loc.contact_vertex,
-                )
-            )
+            self._locate(np.flatnonzero(todo[rings.owner]), against)
             self._located |= todo
-            self._vertex_location = None
+        self._against = against
         if self._vertex_location is None:
             parts = self._parts
             self._vertex_location = PointLocation(
@@ -172,6 +167,27 @@ class FreeSpace:
                 contact_vertex=np.concatenate([x.contact_vertex for x in parts]),
             )
         return self._vertex_location
+
+    def _locate(self, verts: IntArray, owners: NDArray[np.bool_]) -> None:
+        """Locate ring vertices ``verts`` against the polygons ``owners`` (region last)."""
+        rings = self.rings
+        region = bool(owners[-1]) and self.region is not None
+        sub = rings.select(owners[:-1], region=region)
+        index = np.flatnonzero(owners[rings.owner])  # a vertex of ``sub`` -> of ``rings``
+        loc = locate_points(rings.vertex[verts], sub, region, own=rings.owner[verts])
+        if region:
+            self._outside[verts] = loc.outside_region
+        self._parts.append(
+            PointLocation(
+                inside_point=verts[loc.inside_point],
+                inside_owner=loc.inside_owner,
+                outside_region=self._outside,
+                contact_point=verts[loc.contact_point],
+                contact_edge=index[loc.contact_edge],
+                contact_vertex=loc.contact_vertex,
+            )
+        )
+        self._vertex_location = None
 
     def vertex_state(
         self, mask: NDArray[np.bool_] | None

@@ -19,7 +19,16 @@ from hypothesis import strategies as st
 from shapely import affinity
 from shapely.geometry import MultiPoint, Polygon, box
 
-from esovg_drive.cspace import Boxes, box_corners, cspace_polygons
+from esovg_drive.convex import contains
+from esovg_drive.cspace import (
+    Boxes,
+    aligned_excess,
+    box_corners,
+    cspace_obstacles,
+    cspace_polygons,
+    stack_rows,
+    turned_ego,
+)
 
 
 def reference_cspace(other: tuple, ego: tuple, margin: float, horizon: float) -> Polygon:
@@ -310,6 +319,98 @@ def test_aligned_footprint_of_cars_exceeds_the_exact_one_by_at_most_l_sin_d(
     (aligned,) = cspace_polygons(boxes([other]), boxes([ego]), 0.3, 1.0, "aligned")
     exact = reference_cspace(other, ego, 0.3, 1.0)
     assert aligned.hausdorff_distance(exact) <= 5.6 * abs(math.sin(turn)) + 1e-9
+
+
+@settings(max_examples=150, deadline=None)
+@given(
+    other=st.tuples(coord, coord, heading, size, size, speed),
+    ego=st.tuples(coord, coord, heading, size, size, speed),
+    margin=st.sampled_from([0.0, 0.3]),
+    horizon=st.sampled_from([0.0, 1.0]),
+)
+def test_aligned_excess_is_the_hausdorff_distance_to_the_exact_cspace(
+    other, ego, margin, horizon
+) -> None:
+    # Summing the same convex set keeps the Hausdorff distance of two convex sets, so it is
+    # the ego's grown box's to its bounding box in the other's frame, sweep or no sweep.
+    (aligned,) = cspace_polygons(boxes([other]), boxes([ego]), margin, horizon, "aligned")
+    exact = reference_cspace(other, ego, margin, horizon)
+    excess = float(aligned_excess(boxes([other]), boxes([ego]), margin)[0])
+    assert aligned.hausdorff_distance(exact) == pytest.approx(excess, abs=1e-9)
+
+
+@settings(max_examples=100, deadline=None)
+@given(
+    others=st.lists(st.tuples(coord, coord, heading, size, size, speed), min_size=1, max_size=5),
+    ego=st.tuples(coord, coord, heading, size, size, speed),
+    horizon=st.sampled_from([0.0, 1.0]),
+    max_excess=st.sampled_from([0.0, 0.1, 0.5, 100.0]),
+    points=st.lists(st.tuples(coord, coord), min_size=20, max_size=20),
+)
+def test_auto_footprint_is_aligned_where_the_excess_is_small_and_exact_elsewhere(
+    others, ego, horizon, max_excess, points
+) -> None:
+    o, e = boxes(others), boxes([ego])
+    auto = cspace_obstacles(o, e, 0.3, horizon, "auto", max_excess)
+    excess = aligned_excess(o, e, 0.3)
+    for k, polygon in enumerate(cspace_polygons(o, e, 0.3, horizon, "auto", max_excess)):
+        kind = "aligned" if excess[k] <= max_excess else "exact"
+        (expected,) = cspace_polygons(o.subset([k]), e, 0.3, horizon, kind)
+        assert_same_region(polygon, expected)
+        # The half-planes hold the same polygon (points off its boundary by rounding).
+        for x, y in points:
+            point = shapely.Point(x, y)
+            if expected.exterior.distance(point) > 1e-6:
+                inside = bool(contains(auto.swept.subset(np.array([k])), np.array([x, y]))[0, 0])
+                assert inside == expected.contains(point)
+
+
+@settings(max_examples=150, deadline=None)
+@given(
+    ego=st.tuples(coord, coord, heading, size, size, speed),
+    slack=st.floats(0.0, 1.5, allow_nan=False),
+    margin=st.sampled_from([0.0, 0.3]),
+    turn=st.floats(-1.0, 1.0, allow_nan=False),
+)
+def test_the_turned_ego_holds_the_ego_turned_within_the_slack(ego, slack, margin, turn) -> None:
+    # Grown by the margin, the turned box covers the grown box rotated by any angle within
+    # the slack, and is the smallest box of the ego's frame that does: its half extents are
+    # the largest of the rotated boxes' (checked on a fine grid of angles).
+    box_ = boxes([ego])
+    turned = turned_ego(box_, slack, margin)
+    (x, y, h, length, width, _) = ego
+    outer = shapely_box(x, y, h, float(turned.length[0]) + 2 * margin,
+                        float(turned.width[0]) + 2 * margin)  # fmt: skip
+    inner = shapely_box(x, y, h + turn * slack, length + 2 * margin, width + 2 * margin)
+    assert outer.buffer(1e-9, join_style="mitre").covers(inner)
+    a, b = 0.5 * (length + 2 * margin), 0.5 * (width + 2 * margin)
+    t = np.linspace(0.0, slack, 20001)
+    along = np.max(a * np.cos(t) + b * np.sin(t))
+    across = np.max(a * np.sin(t) + b * np.cos(t))
+    step = slack / 20000 * math.hypot(a, b)  # the most an extent changes between samples
+    assert along - 1e-9 <= 0.5 * float(turned.length[0]) + margin <= along + step + 1e-9
+    assert across - 1e-9 <= 0.5 * float(turned.width[0]) + margin <= across + step + 1e-9
+
+
+def test_stacked_rows_keep_each_part_in_its_rows() -> None:
+    ego = boxes([(0.0, 0.0, 0.0, 5.0, 2.0, 10.0)])
+    others = boxes([(20.0, 0.0, 0.0, 5.0, 2.0, 5.0), (30.0, 4.0, 0.7, 5.0, 2.0, 0.0),
+                    (40.0, -4.0, 0.0, 0.5, 0.5, 0.0)])  # fmt: skip
+    a_rows, b_rows = np.array([0, 2]), np.array([1])
+    a = cspace_obstacles(others.subset(a_rows), ego, 0.3, 1.0, "aligned")
+    b = cspace_obstacles(others.subset(b_rows), ego, 0.3, 1.0, "exact")
+    both = stack_rows([(a_rows, a), (b_rows, b)], 3)
+    for rows, part in ((a_rows, a), (b_rows, b)):
+        for k, row in enumerate(rows.tolist()):
+            assert_same_region(Polygon(both.swept_rings[row]), Polygon(part.swept_rings[k]))
+            assert_same_region(Polygon(both.present_rings[row]), Polygon(part.present_rings[k]))
+    points = np.random.default_rng(0).uniform([-5, -10], [50, 10], size=(400, 2))
+    for rows, part in ((a_rows, a), (b_rows, b)):
+        for planes_all, planes_part in ((both.swept, part.swept), (both.present, part.present)):
+            for p in points:
+                np.testing.assert_array_equal(
+                    contains(planes_all.subset(rows), p)[:, 0], contains(planes_part, p)[:, 0]
+                )
 
 
 def test_aligned_footprint_at_equal_headings_is_the_exact_rectangle() -> None:

@@ -28,8 +28,8 @@ from shapely import affinity, unary_union
 from shapely.geometry import LineString, Point, Polygon, box
 
 from esovg_drive.control import VehicleState, kinematic_step
-from esovg_drive.convex import contains, half_planes
-from esovg_drive.cspace import Boxes, cspace_obstacles
+from esovg_drive.convex import contains, first_contact, half_planes
+from esovg_drive.cspace import Boxes, cspace_obstacles, cspace_polygons
 from esovg_drive.driving import (
     AgentSettings,
     ControlLimits,
@@ -266,7 +266,13 @@ def obstacles_of(polygons: list[Polygon]) -> Obstacles:
     """Obstacles (present = swept) from convex shapely polygons."""
     rings = np.array([np.asarray(p.exterior.coords)[:-1] for p in polygons]).reshape(-1, 4, 2)
     planes = half_planes(rings)
-    return Obstacles(list(polygons), planes, planes)
+    return Obstacles(list(polygons), planes, planes, rings)
+
+
+def present_of(others: Boxes, ego: Boxes, margin: float, footprint: str) -> Obstacles:
+    """The present C-space obstacles of ``others`` (no sweep)."""
+    c = cspace_obstacles(others, ego, margin, 0.0, footprint)
+    return Obstacles(list(shapely.polygons(c.present_rings)), c.present, c.present, c.present_rings)
 
 
 def test_the_fake_world_is_a_world() -> None:
@@ -729,9 +735,13 @@ def _pipeline(world: FakeWorld, agent: AgentSettings | None = None):
     return percept, footprints(percept, s.perception, s.prediction)
 
 
+#: The stalled cars' polygons without the turning slack (their sizes by hand, above).
+NO_SLACK = AgentSettings(prediction=PredictionSettings(standing_heading_slack_deg=0.0))
+
+
 def _targets(world: FakeWorld, settings: TargetSettings | None = None) -> dict[int, Target | None]:
     t = settings or TargetSettings()
-    percept, obstacles = _pipeline(world)
+    percept, obstacles = _pipeline(world, NO_SLACK)
     return {
         c.lane_offset: pull_back(world, c, obstacles.planes, obstacles.present, percept.region, t)
         for c in candidates(world, percept.centre, t)
@@ -773,6 +783,36 @@ def test_the_side_lanes_are_looked_up_only_when_asked_for() -> None:
     assert world.calls == {"targets": 1, "lane_path": 1, "lane_branches": 0}
     list(lanes)
     assert world.calls == {"targets": 2, "lane_path": 3, "lane_branches": 0}
+
+
+@pytest.mark.parametrize("footprint", ["aligned", "exact", "auto"])
+@pytest.mark.parametrize("slack_deg", [0.0, 10.0, 30.0])
+def test_a_standing_polygon_holds_the_ego_turned_by_the_slack(footprint, slack_deg) -> None:
+    # A stalled car 20 m ahead at 40 degrees and a moving one: the standing one's polygon
+    # covers the exact C-space of the ego turned by up to the slack either way; the moving
+    # one's is the plain C-space of the ego's heading.
+    stalled_at_40 = (20.0, 4.0, math.radians(40.0), *CAR, 0.0)
+    world = FakeWorld(others=[stalled_at_40, (40.0, 8.0, 0.0, *CAR, 9.0)])
+    settings_ = AgentSettings(
+        perception=PerceptionSettings(footprint=footprint),
+        prediction=PredictionSettings(standing_heading_slack_deg=slack_deg),
+    )
+    percept, obstacles = _pipeline(world, settings_)
+    ego, nearby = percept.ego, percept.nearby
+    standing = int(np.flatnonzero(nearby.speed == 0.0)[0])
+    moving = 1 - standing
+    polygon = Polygon(obstacles.present_rings[standing])
+    for turn in np.radians(np.linspace(-slack_deg, slack_deg, 9)):
+        turned = Boxes(ego.center, ego.heading + turn, ego.length, ego.width, ego.speed)
+        exact = cspace_polygons(nearby.subset([standing]), turned, 0.3, 0.0, "exact")[0]
+        assert polygon.buffer(1e-9, join_style="mitre").covers(exact)
+    if slack_deg > 0:  # larger than without the slack
+        plain = cspace_polygons(nearby.subset([standing]), ego, 0.3, 0.0, footprint)[0]
+        assert polygon.area > plain.area + 0.1
+    plain = cspace_obstacles(nearby.subset([moving]), ego, 0.3, 1.0, footprint)
+    np.testing.assert_allclose(
+        obstacles.present_rings[moving][: plain.present_rings.shape[1]], plain.present_rings[0]
+    )
 
 
 def test_a_target_stops_clearance_short_of_a_stalled_car_in_its_lane() -> None:
@@ -1182,7 +1222,7 @@ def test_the_leader_gap_is_bumper_to_bumper(margin: float, footprint: str) -> No
     # margin the ego's footprint grows by.
     ego = boxes([(0.0, 0.0, 0.0, *CAR, 10.0)])
     car = boxes([(20.0, 0.0, 0.0, *CAR, 4.0)])
-    present = cspace_obstacles(car, ego, margin, 0.0, footprint).present
+    present = present_of(car, ego, margin, footprint)
     for path in (
         [[0.0, 0.0], [60.0, 0.0]],
         [[0.0, 0.0], [5.0, 0.0]],
@@ -1193,16 +1233,34 @@ def test_the_leader_gap_is_bumper_to_bumper(margin: float, footprint: str) -> No
         assert blocking.closing_mps == pytest.approx(6.0)
     # Beside (the ego's centre in its footprint now) is no leader; a path missing it neither.
     beside = boxes([(1.0, 0.5, 0.0, *CAR, 4.0)])
-    near = cspace_obstacles(beside, ego, margin, 0.0, footprint).present
+    near = present_of(beside, ego, margin, footprint)
     assert leader(np.array([[0.0, 0.0], [60.0, 0.0]]), near, beside, 10.0, 30.0) == Blocking()
     assert leader(np.array([[0.0, 5.0], [60.0, 5.0]]), present, car, 10.0, 30.0) == Blocking()
     assert leader(np.array([[0.0, 0.0], [10.0, 0.0]]), present, car, 10.0, 0.0) == Blocking()
 
 
+@pytest.mark.parametrize("footprint", ["aligned", "exact"])
+def test_a_path_round_an_obstacle_has_no_leader_in_it(footprint: str) -> None:
+    # A stalled car rotated 30 degrees, 20 m ahead: the shortest path round its C-space
+    # polygon bends at its corners and may run along its edges, touching it; the car is no
+    # leader (the ego passes it). The same path extended into it, or a path through it, is.
+    ego = boxes([(0.0, 0.0, 0.0, *CAR, 10.0)])
+    car = boxes([(20.0, 0.5, math.radians(30.0), *CAR, 0.0)])
+    obstacles = present_of(car, ego, 0.3, footprint)
+    result = prepare(obstacles.polygons).plan((0.0, 0.0), (40.0, 0.0), method="vg")
+    assert result.found and len(result.path) > 2  # bends round the car
+    path = np.asarray(result.path)
+    assert math.isfinite(first_contact(obstacles.present, path)[0])  # it touches the polygon
+    assert leader(path, obstacles, car, 10.0, 0.0) == Blocking()
+    for line in ([[0.0, 0.0], [10.0, 0.5]], [[0.0, 0.0], [40.0, 0.5]]):  # extended; through
+        blocking = leader(np.array(line), obstacles, car, 10.0, 30.0)
+        assert 10.0 < blocking.gap_m < 20.0
+
+
 def test_a_path_ending_on_a_repeated_point_is_extended_along_its_last_proper_segment() -> None:
     ego = boxes([(0.0, 0.0, 0.0, *CAR, 10.0)])
     car = boxes([(20.0, 0.0, 0.0, *CAR, 4.0)])
-    present = cspace_obstacles(car, ego, 0.0, 0.0, "aligned").present
+    present = present_of(car, ego, 0.0, "aligned")
     blocking = leader(np.array([[0.0, 0.0], [5.0, 0.0], [5.0, 0.0]]), present, car, 10.0, 30.0)
     assert blocking.gap_m == pytest.approx(15.0)
 
@@ -1218,7 +1276,7 @@ def test_the_leader_closing_speed_is_taken_along_the_path_where_it_is_met() -> N
     where = (20.0 * math.cos(phi), 20.0 + 20.0 * math.sin(phi))
     for speed, expected in ((10.0, 0.0), (0.0, 10.0)):
         car = boxes([(*where, phi + math.pi / 2, *CAR, speed)])
-        present = cspace_obstacles(car, ego, 0.3, 0.0, "aligned").present
+        present = present_of(car, ego, 0.3, "aligned")
         blocking = leader(path, present, car, 10.0, 30.0)
         assert 10.0 < blocking.gap_m < 20.0 * math.radians(60.0)
         assert blocking.closing_mps == pytest.approx(expected, abs=0.6)

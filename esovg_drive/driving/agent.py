@@ -176,7 +176,7 @@ class PlanningAgent:
         )
         desired = min(desired, max(curve_mps, s.speed.min_curve_speed_mps))
         extend = s.perception.window_margin_m
-        ahead = leader(path, obstacles.present, percept.nearby, speed, extend)
+        ahead = leader(path, obstacles, percept.nearby, speed, extend)
         stop = yield_point(world, percept, path, margin, s.speed, s.prediction)
         blocking = nearer(ahead, stop)
         accel = acceleration(speed, blocking, desired, s.speed, choice.best is not None)

@@ -18,7 +18,14 @@ import numpy as np
 from shapely.geometry import Polygon
 
 from esovg_drive.convex import HalfPlanes, contains
-from esovg_drive.cspace import Boxes, cspace_obstacles, polygons_from_vertices
+from esovg_drive.cspace import (
+    Boxes,
+    CSpaceObstacles,
+    cspace_obstacles,
+    polygons_from_vertices,
+    stack_rows,
+    turned_ego,
+)
 from esovg_drive.driving.perception import Percept
 from esovg_drive.driving.settings import PerceptionSettings, PredictionSettings
 from esovg_drive.driving.world import World
@@ -35,11 +42,41 @@ class Obstacles:
     """The same polygons as half-planes."""
     present: HalfPlanes
     """Present footprints (what the leader search meets)."""
+    present_rings: FloatArray
+    """``(N, V, 2)`` the present footprints' vertex rings."""
 
     def without(self, keep: np.ndarray) -> Obstacles:
         """Only the rows where ``keep`` is true."""
         polygons = [p for p, k in zip(self.polygons, keep.tolist(), strict=True) if k]
-        return Obstacles(polygons, self.planes.subset(keep), self.present.subset(keep))
+        return Obstacles(
+            polygons, self.planes.subset(keep), self.present.subset(keep), self.present_rings[keep]
+        )
+
+
+def _cspace(
+    percept: Percept, perception: PerceptionSettings, prediction: PredictionSettings
+) -> CSpaceObstacles:
+    """The C-space obstacles of the nearby vehicles; standing ones hold the ego turned by
+    up to ``standing_heading_slack_deg`` (it steers round them at close range, where the
+    C-space of its present heading is too tight)."""
+    nearby, ego = percept.nearby, percept.ego
+    args = (
+        perception.safety_margin_m,
+        prediction.sweep_horizon_s,
+        perception.footprint,
+        perception.aligned_excess_m,
+    )
+    slack = math.radians(prediction.standing_heading_slack_deg)
+    standing = np.flatnonzero(nearby.speed <= prediction.standing_speed_mps)
+    if slack == 0 or len(standing) == 0:
+        return cspace_obstacles(nearby, ego, *args)
+    turned_ego_box = turned_ego(ego, slack, perception.safety_margin_m)
+    turned = cspace_obstacles(nearby.subset(standing), turned_ego_box, *args)
+    if len(standing) == len(nearby):
+        return turned
+    moving = np.flatnonzero(nearby.speed > prediction.standing_speed_mps)
+    parts = [(standing, turned), (moving, cspace_obstacles(nearby.subset(moving), ego, *args))]
+    return stack_rows(parts, len(nearby))
 
 
 def footprints(
@@ -49,15 +86,14 @@ def footprints(
     the ego's centre, and a vehicle crossing the ego's way (heading more than
     ``unswept_angle_deg`` off), keep their present polygon (the yield forecasts those
     along their lanes; a straight sweep across a curve would wall off the road)."""
-    nearby, ego = percept.nearby, percept.ego
+    nearby = percept.nearby
     horizon = prediction.sweep_horizon_s
-    obstacles = cspace_obstacles(
-        nearby, ego, perception.safety_margin_m, horizon, perception.footprint
-    )
+    obstacles = _cspace(percept, perception, prediction)
     now = obstacles.present
     check = perception.footprint != "aligned"  # closed-form aligned rings are simple
     if len(nearby) == 0 or horizon <= 0:
-        return Obstacles(polygons_from_vertices(obstacles.present_rings, check), now, now)
+        rings = obstacles.present_rings
+        return Obstacles(polygons_from_vertices(rings, check), now, now, rings)
     planes = obstacles.swept
     crossing = percept.turn_rad > math.radians(prediction.unswept_angle_deg)
     covers = np.flatnonzero(contains(planes, percept.centre)[:, 0] | crossing)
@@ -72,7 +108,7 @@ def footprints(
         normal[covers] = np.pad(now.normal[covers], ((0, 0), (0, extra), (0, 0)))
         offset[covers] = np.pad(now.offset[covers], ((0, 0), (0, extra)), constant_values=1)
         planes = HalfPlanes(normal, offset)
-    return Obstacles(polygons, planes, now)
+    return Obstacles(polygons, planes, now, obstacles.present_rings)
 
 
 def forecast_times(settings: PredictionSettings) -> FloatArray:

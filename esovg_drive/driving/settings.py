@@ -17,7 +17,7 @@ from typing import Any
 #: (``esovg_drive.cspace.FOOTPRINTS``), repeated here to keep this module light; a test
 #: checks that they agree.
 METHODS = ("esovg", "esovg-add", "vg")
-FOOTPRINTS = ("exact", "aligned")
+FOOTPRINTS = ("exact", "aligned", "auto")
 
 
 class SettingError(ValueError):
@@ -90,10 +90,16 @@ class PerceptionSettings(_Checked):
         0.3, "[0, inf)", "Every other vehicle's footprint grows by this beyond the ego's half size."
     )
     footprint: str = _choice(
-        "aligned",
+        "auto",
         FOOTPRINTS,
         '``"exact"``: the Minkowski sum at the ego\'s heading; ``"aligned"``: the ego\'s bounding '
-        "box in each other vehicle's frame (conservative, half the vertices).",
+        "box in each other vehicle's frame (conservative, half the vertices); ``\"auto\"``: "
+        "aligned where that exceeds the exact sum by at most ``aligned_excess_m``, else exact.",
+    )
+    aligned_excess_m: float = _num(
+        0.1,
+        "[0, inf)",
+        'With ``footprint = "auto"``, how far an aligned polygon may reach beyond the exact one.',
     )
     road_margin_m: float = _num(
         0.8,
@@ -136,6 +142,15 @@ class PredictionSettings(_Checked):
     )
     lane_steps: int = _int(
         12, "[1, 1000]", "Forecast instants, evenly spaced up to ``lane_horizon_s``."
+    )
+    standing_speed_mps: float = _num(
+        0.5, "[0, inf)", "Vehicles and objects this slow or slower are standing."
+    )
+    standing_heading_slack_deg: float = _num(
+        0.0,
+        "[0, 90)",
+        "A standing obstacle's polygon holds the ego turned by up to this either way (the ego "
+        "turns as it steers round it, and the C-space is of its present heading).",
     )
 
 

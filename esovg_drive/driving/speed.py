@@ -15,13 +15,15 @@ import numpy as np
 from numpy.typing import NDArray
 
 from esovg_drive.control import SpeedParams, curve_speed_limit, idm_acceleration
-from esovg_drive.convex import HalfPlanes, contains, first_contact
-from esovg_drive.cspace import Boxes, boxes_overlap
+from esovg_drive.convex import contains, first_contact
+from esovg_drive.cspace import Boxes, boxes_overlap, polygons_from_vertices
 from esovg_drive.driving.perception import Percept
-from esovg_drive.driving.prediction import along_lanes, forecast_times
+from esovg_drive.driving.prediction import Obstacles, along_lanes, forecast_times
 from esovg_drive.driving.settings import PredictionSettings, SpeedSettings
 from esovg_drive.driving.world import World
 from esovg_drive.geometry import FloatArray
+from esovg_drive.rings import build_rings
+from esovg_drive.visibility import blocking_pairs
 
 
 @dataclass(frozen=True)
@@ -57,20 +59,38 @@ def proper_segments(path: FloatArray) -> tuple[FloatArray, FloatArray, FloatArra
     return np.concatenate([path[:1], path[1:][keep]]), segment[keep], length[keep]
 
 
+def entered(rings: FloatArray, path: FloatArray) -> NDArray[np.bool_]:
+    """``(N,)`` whether ``path`` passes through the interior of each convex ring of
+    ``rings`` (``(N, V, 2)``), decided by the planner's exact predicates: a path that only
+    touches a polygon, at a corner or along an edge (a shortest path round it does),
+    does not enter it."""
+    boundary = build_rings(polygons_from_vertices(rings, check=True), None)
+    keep = np.any(path[1:] != path[:-1], axis=1)
+    _, edge, _ = blocking_pairs(path[:-1][keep], path[1:][keep], boundary)
+    out = np.zeros(len(rings), dtype=bool)
+    out[boundary.owner[edge]] = True
+    return out
+
+
 def leader(
-    path: FloatArray, present: HalfPlanes, nearby: Boxes, speed_mps: float, extend_m: float
+    path: FloatArray, obstacles: Obstacles, nearby: Boxes, speed_mps: float, extend_m: float
 ) -> Blocking:
     """The first present obstacle that ``path`` (extended ``extend_m`` along its last
-    segment) meets: an obstacle's edge is where the ego's centre would touch the other
-    vehicle, so the distance along the path to it is the bumper-to-bumper gap. It closes at
-    the ego's speed less the other's along the path where it is met (on a curve a car
-    ahead heads along the path there, not along the ego)."""
+    segment) enters: an obstacle's edge is where the ego's centre would touch the other
+    vehicle, so the distance along the path to it is the bumper-to-bumper gap. One the
+    path only touches (passing round it) is no leader. It closes at the ego's speed less
+    the other's along the path where it is met (on a curve a car ahead heads along the path
+    there, not along the ego)."""
     path, segment, length = proper_segments(path)
+    present = obstacles.present
     if len(present) == 0 or len(length) == 0:
         return Blocking()
     path = np.concatenate([path, path[-1:] + segment[-1] / length[-1] * extend_m])
     along = first_contact(present, path)
     along[contains(present, path[0])[:, 0]] = math.inf  # alongside, not ahead on the path
+    met = np.flatnonzero(np.isfinite(along))
+    if len(met):
+        along[met[~entered(obstacles.present_rings[met], path)]] = math.inf
     k = int(np.argmin(along))  # the first met (the first obstacle on ties)
     gap = float(along[k])
     if not math.isfinite(gap):
