@@ -749,21 +749,24 @@ def _targets(world: FakeWorld, settings: TargetSettings | None = None) -> dict[i
 
 
 @pytest.mark.parametrize(
-    ("n_lanes", "y", "offsets"),
+    ("n_lanes", "y", "reach", "offsets"),
     [
-        (3, 4.0, [0, -1, 1]),
-        (3, 0.0, [0, 1]),
-        (3, 8.0, [0, -1]),
-        (1, 0.0, [0]),
-        (4, 8.0, [0, -1, 1]),
+        (3, 4.0, 2, [0, -1, 1]),
+        (3, 0.0, 2, [0, 1, 2]),
+        (3, 0.0, 1, [0, 1]),
+        (3, 8.0, 2, [0, -1, -2]),
+        (1, 0.0, 2, [0]),
+        (4, 8.0, 2, [0, -1, 1, -2]),
+        (5, 8.0, 2, [0, -1, 1, -2, 2]),
+        (5, 8.0, 0, [0]),
     ],
 )
 def test_candidates_come_own_lane_first_then_left_then_right(
-    n_lanes: int, y: float, offsets
+    n_lanes: int, y: float, reach: int, offsets
 ) -> None:
     world = FakeWorld(ego=(2.0, y + 0.5, 0.0, 0.0), n_lanes=n_lanes)
     start = np.array([2.0, y + 0.5])
-    found = list(candidates(world, start, TargetSettings()))
+    found = list(candidates(world, start, TargetSettings(max_lane_offset=reach)))
     assert [c.lane_offset for c in found] == offsets
     own = round(y / LANE_WIDTH_M)
     for c in found:
@@ -1046,6 +1049,21 @@ def test_a_hinted_plan_answers_a_short_query_on_the_ring_with_fewer_corners() ->
     assert result.length == pytest.approx(whole.length, rel=1e-12)
     assert result.length <= 1.25 * float(np.hypot(*(goal - start))) + 10.0
     assert result.n_nodes < whole.n_nodes / 2  # the corners far round the ring are left out
+
+
+def test_a_free_lane_two_over_is_reached_across_a_blocked_one() -> None:
+    # Four lanes; the ego in lane 0, stalled cars 12 m ahead in lanes 0 and 1: only lane 2
+    # is free, two lane changes away (with max_lane_offset 1 there is no such candidate).
+    blocked = [stalled(14.0, 0), stalled(14.0, 1)]
+    world = FakeWorld(ego=(2.0, 0.0, 0.0, 0.0), n_lanes=4, others=blocked)
+    percept, obstacles = _pipeline(world)
+    start = start_point(percept.centre, obstacles, percept.region)
+    choice = choose_path(world, start, percept.region, TargetSettings(), PlanningSettings())
+    assert choice.best is not None and choice.target.lane_offset == 2
+    near = choose_path(
+        world, start, percept.region, TargetSettings(max_lane_offset=1), PlanningSettings()
+    )
+    assert near.target is None or near.target.lane_offset != 2
 
 
 def test_a_stalled_car_close_ahead_sends_the_plan_to_another_lane() -> None:

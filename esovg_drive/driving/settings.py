@@ -171,6 +171,12 @@ class TargetSettings(_Checked):
         1.0, "[0, inf)", "A target stops this far short of the first obstacle in its lane."
     )
     lane_change_cost_m: float = _num(2.0, "[0, inf)", "Extra length charged per lane changed.")
+    max_lane_offset: int = _int(
+        2,
+        "[0, 100]",
+        "Candidate lanes: the ego's and up to this many to either side (a free lane two over "
+        "is reached across a blocked one).",
+    )
 
     def __post_init__(self) -> None:
         super().__post_init__()

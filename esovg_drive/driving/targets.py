@@ -1,10 +1,11 @@
 """Targets: where each plan goes, the centre of a route lane ahead, and what reaching it costs.
 
-The candidates are the ego's lane and the lanes to either side, ``horizon_m`` ahead along
-the route. Each target is pulled back to ``clearance_m`` short of the first obstacle on its
-lane's centre line, so that a target never lies beyond a vehicle in its lane. The cost of a
-path to a target is its length, plus ``lane_change_cost_m`` per lane changed, plus twice the
-distance the target falls short of ``horizon_m`` (the way still to go, and back).
+The candidates are the ego's lane and up to ``max_lane_offset`` lanes to either side,
+``horizon_m`` ahead along the route. Each target is pulled back to ``clearance_m`` short of
+the first obstacle on its lane's centre line, so that a target never lies beyond a vehicle
+in its lane. The cost of a path to a target is its length, plus ``lane_change_cost_m`` per
+lane changed, plus twice the distance the target falls short of ``horizon_m`` (the way
+still to go, and back).
 """
 
 from __future__ import annotations
@@ -22,8 +23,11 @@ from esovg_drive.driving.settings import TargetSettings
 from esovg_drive.driving.world import Target, World
 from esovg_drive.geometry import FloatArray
 
-#: Candidate lanes, in the order they are planned: the ego's, left, right.
-LANE_OFFSETS = (0, -1, 1)
+
+def lane_offsets(max_offset: int) -> tuple[int, ...]:
+    """Candidate lanes, in the order they are planned: the ego's, then left before right,
+    nearer before farther."""
+    return (0, *(k for d in range(1, max_offset + 1) for k in (-d, d)))
 
 
 @dataclass(frozen=True)
@@ -53,7 +57,8 @@ def candidates(world: World, start: FloatArray, settings: TargetSettings) -> Ite
     """The candidate lanes, the ego's first; the side lanes' centre lines are looked up
     only when asked for (most steps end with the ego's lane)."""
     h = settings.horizon_m
-    far = {t.lane_offset: t for t in world.targets(h, LANE_OFFSETS)}
+    offsets = lane_offsets(settings.max_lane_offset)
+    far = {t.lane_offset: t for t in world.targets(h, offsets)}
     near: dict[int, Target] | None = None  # the lanes' points abreast of the ego
     for k in sorted(far, key=lambda k: (abs(k), k)):
         ahead = None
@@ -61,7 +66,7 @@ def candidates(world: World, start: FloatArray, settings: TargetSettings) -> Ite
             ahead = np.vstack([start, world.lane_path(h)[1:]])  # the ego's lane starts at it
         else:
             if near is None:
-                near = {t.lane_offset: t for t in world.targets(0.0, LANE_OFFSETS)}
+                near = {t.lane_offset: t for t in world.targets(0.0, offsets)}
             if k in near:
                 ahead = world.lane_path(h, near[k].lane_index, near[k].point)
         yield Candidate(far[k], ahead)
