@@ -164,6 +164,27 @@ def first_contact(planes: HalfPlanes, polyline: FloatArray) -> FloatArray:
     return np.minimum.reduce(along, axis=1, where=meets, initial=np.inf)
 
 
+def deepest(planes: HalfPlanes, polyline: FloatArray) -> FloatArray:
+    """``(N,)`` how deep (m) ``polyline`` goes into each polygon, as seen at the middle of
+    each segment's stretch inside it (a lower bound of the deepest point; ``-inf`` where it
+    stays outside): the least distance from there to the polygon's edge lines."""
+    line = np.asarray(polyline, dtype=float)
+    n = len(planes)
+    if n == 0 or len(line) < 2:
+        return np.full(n, -np.inf)
+    with np.errstate(over="ignore"):  # a near-parallel edge: its bound is +-inf, as meant
+        enter, neg_exit, d = _clip(planes, line[:-1], line[1:], strict=False)
+    meets = enter <= -neg_exit  # (N, S)
+    with np.errstate(invalid="ignore"):
+        middle = np.where(meets, 0.5 * (enter - neg_exit), 0.0)  # (N, S)
+    x = line[:-1][None] + middle[..., None] * d[None]  # (N, S, 2)
+    norm = np.hypot(planes.normal[..., 0], planes.normal[..., 1])  # (N, V)
+    slack = planes.offset[:, None, :] - np.einsum("nvk,nsk->nsv", planes.normal, x)
+    with np.errstate(divide="ignore", invalid="ignore"):
+        depth = np.where(norm[:, None, :] > 0, slack / norm[:, None, :], np.inf).min(axis=2)
+    return np.where(meets, depth, -np.inf).max(axis=1)  # type: ignore[no-any-return]
+
+
 def crosses_interior(planes: HalfPlanes, a: FloatArray, b: FloatArray) -> NDArray[np.bool_]:
     """``(N,)``: whether the segment ``a -> b`` passes through each polygon's interior
     (running along an edge or touching a vertex does not count)."""

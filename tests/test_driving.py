@@ -22,7 +22,7 @@ import numpy as np
 import pytest
 import shapely
 from conftest import boxes
-from hypothesis import given, settings
+from hypothesis import assume, given, settings
 from hypothesis import strategies as st
 from shapely import affinity, unary_union
 from shapely.geometry import LineString, Point, Polygon, box
@@ -63,7 +63,14 @@ from esovg_drive.driving.settings import (
     TargetSettings,
     TrackingSettings,
 )
-from esovg_drive.driving.speed import Blocking, acceleration, desired_speed, leader, yield_point
+from esovg_drive.driving.speed import (
+    Blocking,
+    acceleration,
+    desired_speed,
+    entered,
+    leader,
+    yield_point,
+)
 from esovg_drive.driving.targets import candidates, cost, pull_back
 from esovg_drive.driving.tracking import steer
 from esovg_drive.planner import PreparedObstacles, prepare
@@ -1273,6 +1280,39 @@ def test_a_path_round_an_obstacle_has_no_leader_in_it(footprint: str) -> None:
     for line in ([[0.0, 0.0], [10.0, 0.5]], [[0.0, 0.0], [40.0, 0.5]]):  # extended; through
         blocking = leader(np.array(line), obstacles, car, 10.0, 30.0)
         assert 10.0 < blocking.gap_m < 20.0
+
+
+@settings(deadline=None, max_examples=200)
+@given(
+    cars=st.lists(
+        st.tuples(st.floats(5, 40), st.floats(-6, 6), st.floats(-3.14, 3.14), st.floats(0, 9)),
+        min_size=1,
+        max_size=4,
+    ),
+    via=st.lists(st.tuples(st.floats(0, 50), st.floats(-8, 8)), min_size=1, max_size=3),
+    footprint=st.sampled_from(["aligned", "exact"]),
+)
+def test_the_float_filter_of_entered_agrees_with_the_exact_test(cars, via, footprint) -> None:
+    # Paths through, beside and round (touching) cars: the float filter only ever says
+    # "entered" where the exact predicates do, and decides the rest the same way.
+    assume(math.hypot(*via[0]) > 0)
+    ego = boxes([(0.0, 0.0, 0.0, *CAR, 10.0)])
+    others = boxes([(x, y, h, *CAR, v) for x, y, h, v in cars])
+    obstacles = present_of(others, ego, 0.3, footprint)
+    lines = [np.array([[0.0, 0.0], *via])]
+    result = prepare(obstacles.polygons).plan((0.0, 0.0), (50.0, 0.0), method="vg")
+    if result.found and len(result.path) > 2:
+        lines.append(np.asarray(result.path))  # round the cars, touching them
+    for line in lines:
+        # As the leader search asks: proper segments, from a start outside every polygon.
+        repeated = np.any(np.all(line[1:] == line[:-1], axis=1))
+        if repeated or contains(obstacles.present, line[0]).any():
+            continue
+        exact = entered(obstacles.present_rings, line)
+        fast = entered(obstacles.present_rings, line, obstacles.present)
+        np.testing.assert_array_equal(fast, exact)
+        if line is lines[-1] and len(lines) == 2:
+            assert not exact.any()  # a shortest path enters no polygon
 
 
 def test_a_path_ending_on_a_repeated_point_is_extended_along_its_last_proper_segment() -> None:

@@ -15,7 +15,7 @@ import numpy as np
 from numpy.typing import NDArray
 
 from esovg_drive.control import SpeedParams, curve_speed_limit, idm_acceleration
-from esovg_drive.convex import contains, first_contact
+from esovg_drive.convex import HalfPlanes, contains, deepest, first_contact
 from esovg_drive.cspace import Boxes, boxes_overlap, polygons_from_vertices
 from esovg_drive.driving.perception import Percept
 from esovg_drive.driving.prediction import Obstacles, along_lanes, forecast_times
@@ -59,15 +59,29 @@ def proper_segments(path: FloatArray) -> tuple[FloatArray, FloatArray, FloatArra
     return np.concatenate([path[:1], path[1:][keep]]), segment[keep], length[keep]
 
 
-def entered(rings: FloatArray, path: FloatArray) -> NDArray[np.bool_]:
+#: A path this deep (m) inside a polygon by the float estimate enters it for sure (the
+#: estimate's rounding error is some 1e-12 m at road coordinates).
+SURELY_INSIDE_M = 1e-6
+
+
+def entered(
+    rings: FloatArray, path: FloatArray, planes: HalfPlanes | None = None
+) -> NDArray[np.bool_]:
     """``(N,)`` whether ``path`` passes through the interior of each convex ring of
     ``rings`` (``(N, V, 2)``), decided by the planner's exact predicates: a path that only
     touches a polygon, at a corner or along an edge (a shortest path round it does),
-    does not enter it."""
+    does not enter it. With the rings' ``planes``, a path found deeper than
+    ``SURELY_INSIDE_M`` inside by the float estimate is taken as entering without them."""
+    out = np.zeros(len(rings), dtype=bool)
+    if planes is not None:
+        out = deepest(planes, path) > SURELY_INSIDE_M
+        rest = np.flatnonzero(~out)
+        if len(rest):
+            out[rest] = entered(rings[rest], path)
+        return out
     boundary = build_rings(polygons_from_vertices(rings, check=True), None)
     keep = np.any(path[1:] != path[:-1], axis=1)
     _, edge, _ = blocking_pairs(path[:-1][keep], path[1:][keep], boundary)
-    out = np.zeros(len(rings), dtype=bool)
     out[boundary.owner[edge]] = True
     return out
 
@@ -90,7 +104,8 @@ def leader(
     along[contains(present, path[0])[:, 0]] = math.inf  # alongside, not ahead on the path
     met = np.flatnonzero(np.isfinite(along))
     if len(met):
-        along[met[~entered(obstacles.present_rings[met], path)]] = math.inf
+        inside = entered(obstacles.present_rings[met], path, present.subset(met))
+        along[met[~inside]] = math.inf
     k = int(np.argmin(along))  # the first met (the first obstacle on ties)
     gap = float(along[k])
     if not math.isfinite(gap):
