@@ -1290,7 +1290,7 @@ def test_a_path_round_an_obstacle_has_no_leader_in_it(footprint: str) -> None:
         max_size=4,
     ),
     via=st.lists(st.tuples(st.floats(0, 50), st.floats(-8, 8)), min_size=1, max_size=3),
-    footprint=st.sampled_from(["aligned", "exact"]),
+    footprint=st.sampled_from(["aligned", "exact", "auto"]),
 )
 def test_the_float_filter_of_entered_agrees_with_the_exact_test(cars, via, footprint) -> None:
     # Paths through, beside and round (touching) cars: the float filter only ever says
