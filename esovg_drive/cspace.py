@@ -298,11 +298,11 @@ def _padded(rings: FloatArray, size: int) -> FloatArray:
     return np.concatenate([rings, np.repeat(rings[:, -1:], extra, axis=1)], axis=1)
 
 
-def _padded_planes(planes: HalfPlanes, size: int) -> HalfPlanes:
+def padded_planes(planes: HalfPlanes, size: int) -> HalfPlanes:
     """``size`` half-planes per polygon, padded with ones every point meets."""
     extra = size - planes.offset.shape[1]
     if extra == 0:
-        return HalfPlanes(planes.normal.copy(), planes.offset.copy())
+        return planes
     normal = np.pad(planes.normal, ((0, 0), (0, extra), (0, 0)))
     offset = np.pad(planes.offset, ((0, 0), (0, extra)), constant_values=1.0)
     return HalfPlanes(normal, offset)
@@ -317,21 +317,7 @@ def _auto_obstacles(
     if len(rotated) == 0:
         return aligned
     exact = cspace_obstacles(others.subset(rotated), ego, margin_m, horizon_s, "exact")
-    parts = []
-    for mine, theirs in (
-        (aligned.present_rings, exact.present_rings),
-        (aligned.swept_rings, exact.swept_rings),
-    ):
-        rings = _padded(mine, theirs.shape[1])
-        rings[rotated] = theirs
-        parts.append(rings)
-    planes = []
-    for mine_p, theirs_p in ((aligned.present, exact.present), (aligned.swept, exact.swept)):
-        padded = _padded_planes(mine_p, theirs_p.offset.shape[1])
-        padded.normal[rotated] = theirs_p.normal
-        padded.offset[rotated] = theirs_p.offset
-        planes.append(padded)
-    return CSpaceObstacles(parts[0], parts[1], planes[0], planes[1])
+    return stack_rows([(np.arange(len(others)), aligned), (rotated, exact)], len(others))
 
 
 def turned_ego(ego: Boxes, slack_rad: float, margin_m: float = 0.0) -> Boxes:
@@ -352,9 +338,9 @@ def turned_ego(ego: Boxes, slack_rad: float, margin_m: float = 0.0) -> Boxes:
 
 
 def stack_rows(parts: list[tuple[IntArray, CSpaceObstacles]], n: int) -> CSpaceObstacles:
-    """The obstacles of several calls as one, row ``rows[k]`` from part ``k``'s row ``k``;
-    rings padded (last vertex repeated) and half-planes padded (met everywhere) to the
-    largest part's size."""
+    """The obstacles of several calls as one, row ``rows[k]`` from part ``k``'s row ``k``
+    (a later part's where rows repeat); rings padded (last vertex repeated) and half-planes
+    padded (met everywhere) to the largest part's size."""
     v_present = max(p.present_rings.shape[1] for _, p in parts)
     v_swept = max(p.swept_rings.shape[1] for _, p in parts)
     e_present = max(p.present.offset.shape[1] for _, p in parts)
@@ -367,7 +353,7 @@ def stack_rows(parts: list[tuple[IntArray, CSpaceObstacles]], n: int) -> CSpaceO
         present_rings[rows] = _padded(part.present_rings, v_present)
         swept_rings[rows] = _padded(part.swept_rings, v_swept)
         for out, mine, size in ((present, part.present, e_present), (swept, part.swept, e_swept)):
-            padded = _padded_planes(mine, size)
+            padded = padded_planes(mine, size)
             out.normal[rows] = padded.normal
             out.offset[rows] = padded.offset
     return CSpaceObstacles(present_rings, swept_rings, present, swept)

@@ -22,6 +22,7 @@ from esovg_drive.cspace import (
     Boxes,
     CSpaceObstacles,
     cspace_obstacles,
+    padded_planes,
     polygons_from_vertices,
     stack_rows,
     turned_ego,
@@ -103,10 +104,9 @@ def footprints(
         for k, polygon in zip(covers.tolist(), back, strict=True):
             polygons[k] = polygon
         # The present half-planes, padded with constraints every point meets.
-        extra = planes.offset.shape[1] - now.offset.shape[1]
+        back_planes = padded_planes(now.subset(covers), planes.offset.shape[1])
         normal, offset = planes.normal.copy(), planes.offset.copy()
-        normal[covers] = np.pad(now.normal[covers], ((0, 0), (0, extra), (0, 0)))
-        offset[covers] = np.pad(now.offset[covers], ((0, 0), (0, extra)), constant_values=1)
+        normal[covers], offset[covers] = back_planes.normal, back_planes.offset
         planes = HalfPlanes(normal, offset)
     return Obstacles(polygons, planes, now, obstacles.present_rings)
 
