@@ -58,7 +58,8 @@ from esovg_drive.run_folder import complete_rows as complete_rows
 
 EPISODE_FIELDS = (
     "episode", "seed", "steps", "crashed", "offroad", "terminated", "truncated", "failed",
-    "success", "time_to_goal_s", "traffic_crashed", "distance_m", "mean_speed_mps",
+    "success", "time_to_goal_s", "traffic_crashed", "overtakes", "oncoming_passed",
+    "oncoming_gap_m", "distance_m", "mean_speed_mps",
     "lat_accel_p99_mps2", "plan_p50_ms", "plan_p99_ms", "plan_max_ms", "env_step_p50_ms",
     "mean_considered", "mean_total", "n_no_path", "n_dropped", "error",
 )  # fmt: skip
@@ -292,6 +293,9 @@ def _set_outcome(
     row["success"] = success
     row["time_to_goal_s"] = round(duration_s, 6) if success else math.nan
     row["traffic_crashed"] = int(info.get("traffic_crashed", 0))
+    row["overtakes"] = int(info.get("overtakes", 0))
+    row["oncoming_passed"] = int(info.get("oncoming_passed", 0))
+    row["oncoming_gap_m"] = float(info.get("oncoming_gap_m", math.inf))
     row["distance_m"] = distance_m
 
 
@@ -320,6 +324,9 @@ def _episode_row(
         "success": False,
         "time_to_goal_s": math.nan,
         "traffic_crashed": 0,
+        "overtakes": 0,
+        "oncoming_passed": 0,
+        "oncoming_gap_m": math.inf,
         "distance_m": math.nan,
         "mean_speed_mps": float(np.mean(speeds)) if speeds else math.nan,
         "lat_accel_p99_mps2": _percentile([abs(s["lateral_accel_mps2"]) for s in steps], 99),

@@ -131,9 +131,10 @@ class FakeWorld:
     on it (a 5 x 2 m box) and ``others`` (rows ``x, y, heading, length, width, speed``).
 
     ``ways`` are extra one-way lanes for :meth:`lane_branches` only (traffic crossing or
-    joining the road); a main lane never forks. The map holds a pose when its centre lies
-    within a lane width of a lane's centre line, heading within 90 degrees of it; the
-    nearest such lane is the pose's.
+    joining the road); a main lane never forks. The lanes of ``shared`` are shared with
+    oncoming traffic (the map's word; traffic on them is the test's). The map holds a pose
+    when its centre lies within a lane width of a lane's centre line, heading within 90
+    degrees of it; the nearest such lane is the pose's.
     """
 
     def __init__(
@@ -144,8 +145,10 @@ class FakeWorld:
         x_range: tuple[float, float] = (-200.0, 800.0),
         ways: tuple[Way, ...] = (),
         drivable: Polygon | None = None,
+        shared: frozenset[int] = frozenset(),
     ) -> None:
         self.state = VehicleState(*ego)
+        self.shared = shared  # lanes shared with oncoming traffic
         self.others = others if isinstance(others, Boxes) else boxes(list(others))
         self.n_lanes = n_lanes
         self.x_range = x_range
@@ -187,7 +190,7 @@ class FakeWorld:
             k = self.lane() + offset
             if 0 <= k < self.n_lanes:
                 point = np.array([x, LANE_WIDTH_M * k])
-                out.append(Target(point, ("a", "b", k), offset, x - start))
+                out.append(Target(point, ("a", "b", k), offset, x - start, k in self.shared))
         return out
 
     def lane_path(

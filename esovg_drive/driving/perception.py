@@ -37,6 +37,12 @@ class Percept:
     region: Region | None
     """Where the ego's centre may go: the shrunk road in the window; ``None`` if empty."""
     reach_m: float
+    seen: Boxes | None = None
+    """Every other vehicle and object within ``sensor_range_m`` (``None``: as ``nearby``)."""
+
+    @property
+    def in_range(self) -> Boxes:
+        return self.nearby if self.seen is None else self.seen
 
     @property
     def centre(self) -> FloatArray:
@@ -86,13 +92,16 @@ class RoadWindow:
 def perceive(
     scene: PlanningScene, settings: PerceptionSettings, horizon_m: float, window: RoadWindow
 ) -> Percept:
-    """The vehicles within the target horizon plus ``window_margin_m`` of the ego, and the
-    road to plan in (see :class:`RoadWindow`)."""
+    """The vehicles within the target horizon plus ``window_margin_m`` of the ego (and
+    within ``sensor_range_m``), those within sensor range, and the road to plan in (see
+    :class:`RoadWindow`)."""
     ego = scene.ego
     centre = ego.center[0]
-    reach = horizon_m + settings.window_margin_m
-    index = np.flatnonzero(np.hypot(*(scene.others.center - centre).T) <= reach)
+    reach = min(horizon_m + settings.window_margin_m, settings.sensor_range_m)
+    distance = np.hypot(*(scene.others.center - centre).T)
+    index = np.flatnonzero(distance <= reach)
     nearby = scene.others.subset(index)
+    seen = scene.others.subset(np.flatnonzero(distance <= settings.sensor_range_m))
     half_width = 0.5 * float(ego.width[0]) + settings.road_margin_m
     return Percept(
         ego=ego,
@@ -101,4 +110,5 @@ def perceive(
         turn_rad=heading_difference(nearby.heading, float(ego.heading[0])),
         region=window.region(scene.drivable, half_width, centre, reach),
         reach_m=reach,
+        seen=seen,
     )

@@ -19,7 +19,7 @@ from esovg_drive.convex import contains
 from esovg_drive.driving.perception import Region
 from esovg_drive.driving.prediction import Obstacles
 from esovg_drive.driving.settings import PlanningSettings, TargetSettings
-from esovg_drive.driving.targets import candidates, cost, pull_back
+from esovg_drive.driving.targets import candidates, charge, cost, pull_back
 from esovg_drive.driving.world import Target, World
 from esovg_drive.geometry import FloatArray
 from esovg_drive.planner import PlanResult, PreparedObstacles, prepare
@@ -153,10 +153,17 @@ def choose_path(
     planner = Planner(start, region, planning)
     obstacles = start.obstacles
     for candidate in candidates(world, start.point, targets):
-        lane_charge = targets.lane_change_cost_m * abs(candidate.lane_offset)
-        if choice.best_cost <= candidate.reach_bound(start.point) + lane_charge:
+        if choice.best_cost <= candidate.reach_bound(start.point) + charge(candidate.far, targets):
             continue
-        target = pull_back(world, candidate, obstacles.planes, obstacles.present, region, targets)
+        target = pull_back(
+            world,
+            candidate,
+            obstacles.planes,
+            obstacles.present,
+            region,
+            targets,
+            obstacles.oncoming,
+        )
         if target is None:
             continue
         if choice.best_cost <= cost(

@@ -12,7 +12,7 @@ Two forecasts, world frame (m, rad, s):
 from __future__ import annotations
 
 import math
-from dataclasses import dataclass
+from dataclasses import dataclass, field
 
 import numpy as np
 from shapely.geometry import Polygon
@@ -27,7 +27,7 @@ from esovg_drive.cspace import (
     stack_rows,
     turned_ego,
 )
-from esovg_drive.driving.perception import Percept
+from esovg_drive.driving.perception import Percept, heading_difference
 from esovg_drive.driving.settings import PerceptionSettings, PredictionSettings
 from esovg_drive.driving.world import World
 from esovg_drive.geometry import FloatArray, IntArray
@@ -45,13 +45,51 @@ class Obstacles:
     """Present footprints (what the leader search meets)."""
     present_rings: FloatArray
     """``(N, V, 2)`` the present footprints' vertex rings."""
+    oncoming: HalfPlanes = field(default_factory=lambda: _no_planes())
+    """Vehicles in sensor range coming the other way, swept over ``oncoming_horizon_s``
+    (not row for row: what a lane shared with oncoming traffic is checked against)."""
 
     def without(self, keep: np.ndarray) -> Obstacles:
         """Only the rows where ``keep`` is true."""
         polygons = [p for p, k in zip(self.polygons, keep.tolist(), strict=True) if k]
         return Obstacles(
-            polygons, self.planes.subset(keep), self.present.subset(keep), self.present_rings[keep]
+            polygons,
+            self.planes.subset(keep),
+            self.present.subset(keep),
+            self.present_rings[keep],
+            self.oncoming,
         )
+
+
+def _no_planes() -> HalfPlanes:
+    return HalfPlanes(np.zeros((0, 4, 2)), np.zeros((0, 4)))
+
+
+def oncoming(
+    percept: Percept, perception: PerceptionSettings, prediction: PredictionSettings
+) -> HalfPlanes:
+    """The C-space polygons of the moving vehicles in sensor range heading more than ``180 -
+    unswept_angle_deg`` off the ego's, swept along their velocity relative to the ego over
+    ``oncoming_horizon_s``: where the ego would meet them if it kept to their lane."""
+    seen = percept.in_range
+    if len(seen) == 0 or prediction.oncoming_horizon_s <= 0:
+        return _no_planes()
+    turn = heading_difference(seen.heading, float(percept.ego.heading[0]))
+    coming = np.flatnonzero(
+        (turn > math.radians(180.0 - prediction.unswept_angle_deg))
+        & (seen.speed > prediction.standing_speed_mps)
+    )
+    if len(coming) == 0:
+        return _no_planes()
+    swept = cspace_obstacles(
+        seen.subset(coming),
+        percept.ego,
+        perception.safety_margin_m,
+        prediction.oncoming_horizon_s,
+        perception.footprint,
+        perception.aligned_excess_m,
+    )
+    return swept.swept
 
 
 def _cspace(
@@ -92,9 +130,10 @@ def footprints(
     obstacles = _cspace(percept, perception, prediction)
     now = obstacles.present
     check = perception.footprint != "aligned"  # closed-form aligned rings are simple
+    coming = oncoming(percept, perception, prediction)
     if len(nearby) == 0 or horizon <= 0:
         rings = obstacles.present_rings
-        return Obstacles(polygons_from_vertices(rings, check), now, now, rings)
+        return Obstacles(polygons_from_vertices(rings, check), now, now, rings, coming)
     planes = obstacles.swept
     crossing = percept.turn_rad > math.radians(prediction.unswept_angle_deg)
     covers = np.flatnonzero(contains(planes, percept.centre)[:, 0] | crossing)
@@ -108,7 +147,7 @@ def footprints(
         normal, offset = planes.normal.copy(), planes.offset.copy()
         normal[covers], offset[covers] = back_planes.normal, back_planes.offset
         planes = HalfPlanes(normal, offset)
-    return Obstacles(polygons, planes, now, obstacles.present_rings)
+    return Obstacles(polygons, planes, now, obstacles.present_rings, coming)
 
 
 def forecast_times(settings: PredictionSettings) -> FloatArray:

@@ -112,6 +112,12 @@ class PerceptionSettings(_Checked):
         "[0, inf)",
         "Vehicles and road are taken within the target horizon plus this of the ego.",
     )
+    sensor_range_m: float = _num(
+        250.0,
+        "(0, inf)",
+        "Other vehicles farther than this are not seen (a radar's reach); those nearer that come"
+        " the other way are checked against a lane shared with oncoming traffic.",
+    )
     region_cell_m: float = _num(
         25.0,
         "(0, inf)",
@@ -134,6 +140,13 @@ class PredictionSettings(_Checked):
         "[0, 180]",
         "Vehicles heading more than this off the ego's cross its way: not swept (a straight sweep "
         "across a curve would wall off the road), forecast along their lanes instead.",
+    )
+    oncoming_horizon_s: float = _num(
+        5.0,
+        "[0, inf)",
+        "Vehicles coming the other way (heading more than ``180 - unswept_angle_deg`` off) are"
+        " swept along their velocity relative to the ego over this time, to judge a lane shared"
+        " with them (the time an overtake may take to be called off).",
     )
     lane_horizon_s: float = _num(
         3.0,
@@ -171,6 +184,12 @@ class TargetSettings(_Checked):
         1.0, "[0, inf)", "A target stops this far short of the first obstacle in its lane."
     )
     lane_change_cost_m: float = _num(2.0, "[0, inf)", "Extra length charged per lane changed.")
+    oncoming_cost_m: float = _num(
+        10.0,
+        "[0, inf)",
+        "Extra length charged for a target in a lane shared with oncoming traffic (the ego keeps"
+        " to its own lane unless that lane is held up).",
+    )
     max_lane_offset: int = _int(
         2,
         "[0, 100]",

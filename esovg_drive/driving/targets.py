@@ -3,9 +3,11 @@
 The candidates are the ego's lane and up to ``max_lane_offset`` lanes to either side,
 ``horizon_m`` ahead along the route. Each target is pulled back to ``clearance_m`` short of
 the first obstacle on its lane's centre line, so that a target never lies beyond a vehicle
-in its lane. The cost of a path to a target is its length, plus ``lane_change_cost_m`` per
-lane changed, plus twice the distance the target falls short of ``horizon_m`` (the way
-still to go, and back).
+in its lane. A lane the map shares with oncoming traffic (a two-way road's passing lane) is
+a candidate only while no vehicle coming the other way would meet the ego on it within
+``oncoming_horizon_s``. The cost of a path to a target is its length, plus
+``lane_change_cost_m`` per lane changed, plus ``oncoming_cost_m`` in a shared lane, plus
+twice the distance the target falls short of ``horizon_m`` (the way still to go, and back).
 """
 
 from __future__ import annotations
@@ -75,7 +77,14 @@ def candidates(world: World, start: FloatArray, settings: TargetSettings) -> Ite
 def cost(length_m: float, target: Target, settings: TargetSettings) -> float:
     """The cost of a path of ``length_m`` to ``target`` (see the module docstring)."""
     shortfall = max(0.0, settings.horizon_m - float(target.distance_m))
-    return length_m + settings.lane_change_cost_m * abs(target.lane_offset) + 2 * shortfall
+    return length_m + charge(target, settings) + 2 * shortfall
+
+
+def charge(target: Target, settings: TargetSettings) -> float:
+    """What a target costs beyond the path's length and its shortfall: lanes changed and a
+    lane shared with oncoming traffic."""
+    shared = settings.oncoming_cost_m if target.oncoming else 0.0
+    return settings.lane_change_cost_m * abs(target.lane_offset) + shared
 
 
 def pull_back(
@@ -85,16 +94,26 @@ def pull_back(
     present: HalfPlanes,
     region: Region | None,
     settings: TargetSettings,
+    oncoming: HalfPlanes | None = None,
 ) -> Target | None:
     """The target in a candidate lane, or ``None`` when the lane is no candidate.
 
     A lane whose free stretch is shorter than ``min_horizon_m`` is none, nor is a target off
-    the region or inside an obstacle. In the ego's own lane a vehicle that is on the lane
+    the region or inside an obstacle, nor a lane shared with oncoming traffic that one of
+    the ``oncoming`` polygons meets. In the ego's own lane a vehicle that is on the lane
     now (its ``present`` polygon meets it too) is a leader to follow however close
     (``min_free_m``); one that only comes into the lane (entering a roundabout, merging)
     still needs ``min_horizon_m``, so that the ego brakes for it in time.
     """
     far, ahead = candidate.far, candidate.ahead
+    if far.oncoming and oncoming is not None and len(oncoming):
+        line = ahead if ahead is not None else far.point[None]
+        if len(line) < 2:
+            met = bool(contains(oncoming, far.point).any())
+        else:
+            met = bool(np.isfinite(first_contact(oncoming, line)).any())
+        if met:
+            return None
     target = far
     if ahead is not None and len(planes):
         contact = first_contact(planes, ahead)

@@ -49,6 +49,9 @@ class Target:
     """Lanes to the left (negative) or right (positive) of the ego's lane index."""
     distance_m: float
     """Distance along the route (on the ego's lane) from the ego's projection, m."""
+    oncoming: bool = False
+    """The lane is shared with traffic the other way (a two-way road's passing lane): the
+    map has a lane of the opposite direction on its centre line."""
 
 
 @dataclass(frozen=True)

@@ -48,7 +48,10 @@ Truncated after ``duration`` seconds (highway 40 s, merge 20 s, roundabout 20 s;
 ``other_vehicles = False`` (config) removes every other vehicle after reset: the ego alone.
 ``info["traffic_crashed"]`` counts the other vehicles that have crashed so far (into each
 other, mostly: highway-env's traffic does on the roundabout), for judging episodes whose
-route such a pile blocks; the agent reads no ``info``.
+route such a pile blocks; ``info["overtakes"]`` the vehicles going the ego's way that it
+passed, ``info["oncoming_passed"]`` those coming the other way that went by it and
+``info["oncoming_gap_m"]`` the least side gap between the two boxes when one did
+(:class:`~esovg_drive.sim.passing.PassCounter`); the agent reads no ``info``.
 
 Version History
 ---------------
@@ -73,6 +76,7 @@ from shapely.geometry import MultiPolygon, Polygon
 
 from esovg_drive.cspace import Boxes
 from esovg_drive.driving.world import ControlLimits, PlanningScene
+from esovg_drive.sim.passing import PassCounter
 from esovg_drive.sim.road import (
     LaneIndex,
     Target,
@@ -138,6 +142,7 @@ class _ReplanningMixin:
             shapely.union_all([self._drivable, *flares]) if flares else self._drivable
         )
         shapely.prepare(self._road_surface)
+        self._passes = PassCounter()
 
     @property
     def drivable(self) -> Polygon | MultiPolygon:
@@ -325,6 +330,12 @@ class _ReplanningMixin:
         info["traffic_crashed"] = sum(
             bool(v.crashed) for v in self.road.vehicles if v is not self.vehicle
         )
+        passes = getattr(self, "_passes", None)
+        if passes is not None:
+            passes.update(self.vehicle, (v for v in self.road.vehicles if v is not self.vehicle))
+            info["overtakes"] = passes.overtakes
+            info["oncoming_passed"] = passes.oncoming_passed
+            info["oncoming_gap_m"] = passes.oncoming_gap_m
         return info
 
     def _rewards(self, action: Any) -> dict[str, float]:

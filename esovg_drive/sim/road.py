@@ -185,6 +185,55 @@ def _next_lane(network: Any, index: LaneIndex, route: Sequence[str]) -> LaneInde
     return (_to, nxt, lane_id)
 
 
+#: Lanes whose centre lines lie within this of each other (m), running opposite ways, are one
+#: lane shared by both directions (highway-env's two-way road draws its passing lane twice).
+SHARED_LANE_M = 0.5
+
+
+def _shared(network: Any, index: LaneIndex) -> bool:
+    """Whether lane ``index`` is shared with traffic the other way: at its start, middle and
+    end another lane runs the opposite way (more than 135 degrees off) within
+    ``SHARED_LANE_M`` of its centre and within that lane's length."""
+    lane = network.get_lane(index)
+    samples = [
+        (np.asarray(lane.position(s, 0.0), dtype=float), float(lane.heading_at(s)))
+        for s in (0.0, 0.5 * float(lane.length), float(lane.length))
+    ]
+    for _from, ends in network.graph.items():
+        for _to, road in ends.items():
+            for k, other in enumerate(road):
+                if (_from, _to, k) == index:
+                    continue
+                for point, heading in samples:
+                    along, across = (float(c) for c in other.local_coordinates(point))
+                    turn = (float(other.heading_at(along)) - heading + np.pi) % (2 * np.pi) - np.pi
+                    if not (
+                        abs(across) <= SHARED_LANE_M
+                        and -SHARED_LANE_M <= along <= float(other.length) + SHARED_LANE_M
+                        and abs(turn) > 0.75 * np.pi
+                    ):
+                        break
+                else:
+                    return True
+    return False
+
+
+_SHARED: dict[int, tuple[Any, dict[LaneIndex, bool]]] = {}
+
+
+def shared_with_oncoming(network: Any, index: LaneIndex) -> bool:
+    """:func:`_shared`, computed once per lane of a road network (only lanes asked for)."""
+    cached = _SHARED.get(id(network))
+    if cached is None or cached[0] is not network:
+        if len(_SHARED) > 16:
+            _SHARED.clear()
+        cached = _SHARED[id(network)] = (network, {})
+    lanes = cached[1]
+    if index not in lanes:
+        lanes[index] = _shared(network, index)
+    return lanes[index]
+
+
 def route_targets(
     network: Any,
     lane_index: LaneIndex,
@@ -235,6 +284,7 @@ def route_targets(
                     lane_index=(_from, _to, k),
                     lane_offset=offset,
                     distance_m=distance,
+                    oncoming=shared_with_oncoming(network, (_from, _to, k)),
                 )
             )
     return targets
