@@ -10,6 +10,7 @@ out by hand or with shapely, never by calling the code under test twice.
 from __future__ import annotations
 
 import ast
+import dataclasses
 import math
 import pickle
 import subprocess
@@ -132,7 +133,8 @@ class FakeWorld:
 
     ``ways`` are extra one-way lanes for :meth:`lane_branches` only (traffic crossing or
     joining the road); a main lane never forks. The lanes of ``shared`` are shared with
-    oncoming traffic (the map's word; traffic on them is the test's). The map holds a pose
+    oncoming traffic (the map's word; traffic on them is the test's); ``exit_lane = (k, x)``:
+    the route leaves the road by lane ``k`` at ``x``. The map holds a pose
     when its centre lies within a lane width of a lane's centre line, heading within 90
     degrees of it; the nearest such lane is the pose's.
     """
@@ -146,9 +148,11 @@ class FakeWorld:
         ways: tuple[Way, ...] = (),
         drivable: Polygon | None = None,
         shared: frozenset[int] = frozenset(),
+        exit_lane: tuple[int, float] | None = None,
     ) -> None:
         self.state = VehicleState(*ego)
         self.shared = shared  # lanes shared with oncoming traffic
+        self.exit_lane = exit_lane  # the route leaves by this lane at this x
         self.others = others if isinstance(others, Boxes) else boxes(list(others))
         self.n_lanes = n_lanes
         self.x_range = x_range
@@ -190,7 +194,11 @@ class FakeWorld:
             k = self.lane() + offset
             if 0 <= k < self.n_lanes:
                 point = np.array([x, LANE_WIDTH_M * k])
-                out.append(Target(point, ("a", "b", k), offset, x - start, k in self.shared))
+                to_go, room = 0, math.inf
+                if self.exit_lane is not None and k != self.exit_lane[0]:
+                    to_go, room = abs(k - self.exit_lane[0]), self.exit_lane[1] - x
+                target = Target(point, ("a", "b", k), offset, x - start, k in self.shared)
+                out.append(dataclasses.replace(target, lanes_to_route=to_go, route_room_m=room))
         return out
 
     def lane_path(
@@ -753,7 +761,9 @@ def _targets(world: FakeWorld, settings: TargetSettings | None = None) -> dict[i
     t = settings or TargetSettings()
     percept, obstacles = _pipeline(world, NO_SLACK)
     return {
-        c.lane_offset: pull_back(world, c, obstacles.planes, obstacles.present, percept.region, t)
+        c.lane_offset: pull_back(
+            world, c, obstacles.planes, obstacles.present, percept.region, t, obstacles.oncoming
+        )
         for c in candidates(world, percept.centre, t)
     }
 
@@ -917,7 +927,9 @@ def test_the_reach_bound_with_the_shortfall_charge_bounds_every_target(
     percept, obstacles = _pipeline(world)
     start = percept.centre
     for c in candidates(world, start, t):
-        target = pull_back(world, c, obstacles.planes, obstacles.present, percept.region, t)
+        target = pull_back(
+            world, c, obstacles.planes, obstacles.present, percept.region, t, obstacles.oncoming
+        )
         if target is None:
             continue
         straight = float(np.hypot(*(target.point - start)))

@@ -34,8 +34,8 @@ def slow_leader(x: float = 30.0) -> tuple[float, ...]:
     return (x, LANE_WIDTH_M, 0.0, *CAR, 15.0)
 
 
-def planned_lane(world: FakeWorld) -> int:
-    agent = PlanningAgent(AgentSettings())
+def planned_lane(world: FakeWorld, settings: AgentSettings | None = None) -> int:
+    agent = PlanningAgent(settings or AgentSettings())
     agent.act(world)
     assert agent.last is not None and agent.last.target is not None
     return round(float(agent.last.target[1]) / LANE_WIDTH_M)
@@ -129,23 +129,56 @@ def test_a_shared_lane_is_charged_its_cost() -> None:
 
 
 def vehicle(x: float, y: float, heading: float = 0.0) -> SimpleNamespace:
-    return SimpleNamespace(position=np.array([x, y]), heading=heading, WIDTH=2.0)
+    return SimpleNamespace(position=np.array([x, y]), heading=heading, LENGTH=5.0, WIDTH=2.0)
 
 
-def test_passes_are_counted_once_each_way() -> None:
+def moved(v: SimpleNamespace, x: float, y: float) -> SimpleNamespace:
+    v.position = np.array([x, y])
+    return v
+
+
+def test_a_pass_counts_once_from_ahead_to_behind() -> None:
     counter = PassCounter()
     ego = vehicle(0.0, 4.0)
-    same, other, far = vehicle(5.0, 0.0), vehicle(30.0, 1.0, math.pi), vehicle(5.0, 30.0)
-    back = vehicle(-5.0, 4.0)
-    counter.update(ego, [same, other, far, back])
+    same, other, far = vehicle(8.0, 0.0), vehicle(30.0, 1.0, math.pi), vehicle(8.0, 30.0)
+    back, beside = vehicle(-8.0, 4.0), vehicle(0.0, 0.0)
+    every = [same, other, far, back, beside]
+    counter.update(ego, every)
     assert (counter.overtakes, counter.oncoming_passed, counter.oncoming_gap_m) == (0, 0, math.inf)
-    same.position = np.array([-1.0, 0.0])
-    other.position = np.array([-2.0, 1.0])
-    far.position = np.array([-1.0, 30.0])
-    back.position = np.array([6.0, 4.0])  # it passed the ego: not an overtake
-    counter.update(ego, [same, other, far, back])
-    assert counter.overtakes == 1
+    # abreast (within half the two lengths): not yet passed, however it jitters
+    for x in (4.0, -4.0, 3.0, -3.0):
+        counter.update(ego, [moved(same, x, 0.0), moved(other, x, 1.0), far, back, beside])
+    assert (counter.overtakes, counter.oncoming_passed) == (0, 0)
+    moved(back, 8.0, 4.0)  # it passed the ego: not an overtake
+    for x in (-6.0, -20.0):
+        counter.update(
+            ego, [moved(same, x, 0.0), moved(other, x, 1.0), moved(far, x, 30.0), back, beside]
+        )
+    assert counter.overtakes == 1  # ``far`` is too far to the side, ``beside`` was never ahead
     assert counter.oncoming_passed == 1
-    assert counter.oncoming_gap_m == pytest.approx(3.0 - 2.0)
-    counter.update(ego, [same, other, far, back])
+    assert counter.oncoming_gap_m == pytest.approx(3.0 - 2.0)  # the least |across| abreast
+    counter.update(ego, every)
     assert (counter.overtakes, counter.oncoming_passed) == (1, 1)
+
+
+def test_a_car_met_in_one_lane_has_a_negative_gap() -> None:
+    counter = PassCounter()
+    ego, other = vehicle(0.0, 0.0), vehicle(20.0, 0.5, math.pi)
+    for x in (20.0, 2.0, -1.0, -20.0):
+        counter.update(ego, [moved(other, x, 0.5)])
+    assert counter.oncoming_passed == 1
+    assert counter.oncoming_gap_m == pytest.approx(0.5 - 2.0)
+
+
+def test_a_target_pulled_back_in_a_shared_lane_is_still_shared_and_checked() -> None:
+    from test_driving import _targets
+
+    # the ego in the shared lane 0 behind a slow car: its own lane's target is pulled back
+    ego = (0.0, 0.0, 0.0, SPEED)
+    leader = (30.0, 0.0, 0.0, *CAR, 15.0)
+    world = FakeWorld(ego, [leader], n_lanes=2, shared=frozenset({0}))
+    own = _targets(world)[0]
+    assert own is not None and own.distance_m < 30.0
+    assert own.oncoming  # and so charged oncoming_cost_m, like the far target
+    coming_car = FakeWorld(ego, [leader, coming(150.0)], n_lanes=2, shared=frozenset({0}))
+    assert _targets(coming_car)[0] is None

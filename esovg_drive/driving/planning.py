@@ -15,11 +15,11 @@ from dataclasses import dataclass, field
 import numpy as np
 import shapely
 
-from esovg_drive.convex import contains
+from esovg_drive.convex import contains, first_contact
 from esovg_drive.driving.perception import Region
 from esovg_drive.driving.prediction import Obstacles
 from esovg_drive.driving.settings import PlanningSettings, TargetSettings
-from esovg_drive.driving.targets import candidates, charge, cost, pull_back
+from esovg_drive.driving.targets import Candidate, candidates, cost, least_charge, pull_back
 from esovg_drive.driving.world import Target, World
 from esovg_drive.geometry import FloatArray
 from esovg_drive.planner import PlanResult, PreparedObstacles, prepare
@@ -139,6 +139,32 @@ class Planner:
         choice.phases_s += (prepare_s, t.filter_s, t.graph_s, t.search_s, t.validate_s)
 
 
+class Crossing:
+    """Whether a lane two or more over may be planned to: not across a lane where a moving
+    vehicle is within ``clear_m`` ahead of abreast of the ego (the path would cut in front
+    of a car beside, which the plan, made in a frame moving with the ego, takes for room).
+    Static obstacles in the lanes between do not stop it."""
+
+    def __init__(self, obstacles: Obstacles, clear_m: float) -> None:
+        self.moving = obstacles.moving_present()
+        self.clear_m = clear_m
+        self.lanes: dict[int, FloatArray | None] = {}
+
+    def allows(self, candidate: Candidate) -> bool:
+        k = candidate.lane_offset
+        self.lanes[k] = candidate.ahead
+        if abs(k) < 2 or len(self.moving) == 0:
+            return True
+        step = 1 if k > 0 else -1
+        return not any(self._held(j) for j in range(step, k, step))
+
+    def _held(self, k: int) -> bool:
+        line = self.lanes.get(k)
+        if line is None or len(line) < 2:
+            return False
+        return bool((first_contact(self.moving, line) <= self.clear_m).any())
+
+
 def choose_path(
     world: World,
     start: Start,
@@ -152,8 +178,12 @@ def choose_path(
     choice = PlanChoice()
     planner = Planner(start, region, planning)
     obstacles = start.obstacles
+    crossing = Crossing(obstacles, targets.cross_clear_m)
     for candidate in candidates(world, start.point, targets):
-        if choice.best_cost <= candidate.reach_bound(start.point) + charge(candidate.far, targets):
+        if not crossing.allows(candidate):
+            continue
+        bound = candidate.reach_bound(start.point) + least_charge(candidate.far, targets)
+        if choice.best_cost <= bound:
             continue
         target = pull_back(
             world,

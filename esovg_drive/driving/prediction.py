@@ -15,6 +15,7 @@ import math
 from dataclasses import dataclass, field
 
 import numpy as np
+from numpy.typing import NDArray
 from shapely.geometry import Polygon
 
 from esovg_drive.convex import HalfPlanes, contains
@@ -48,6 +49,14 @@ class Obstacles:
     oncoming: HalfPlanes = field(default_factory=lambda: _no_planes())
     """Vehicles in sensor range coming the other way, swept over ``oncoming_horizon_s``
     (not row for row: what a lane shared with oncoming traffic is checked against)."""
+    moving: NDArray[np.bool_] | None = None
+    """Row for row, whether the vehicle moves (``None``: not known, none taken as moving)."""
+
+    def moving_present(self) -> HalfPlanes:
+        """The present footprints of the moving vehicles."""
+        if self.moving is None:
+            return self.present.subset(np.zeros(len(self.present), dtype=bool))
+        return self.present.subset(self.moving)
 
     def without(self, keep: np.ndarray) -> Obstacles:
         """Only the rows where ``keep`` is true."""
@@ -58,6 +67,7 @@ class Obstacles:
             self.present.subset(keep),
             self.present_rings[keep],
             self.oncoming,
+            None if self.moving is None else self.moving[keep],
         )
 
 
@@ -131,9 +141,10 @@ def footprints(
     now = obstacles.present
     check = perception.footprint != "aligned"  # closed-form aligned rings are simple
     coming = oncoming(percept, perception, prediction)
+    moving = np.asarray(nearby.speed > prediction.standing_speed_mps, dtype=bool)
     if len(nearby) == 0 or horizon <= 0:
         rings = obstacles.present_rings
-        return Obstacles(polygons_from_vertices(rings, check), now, now, rings, coming)
+        return Obstacles(polygons_from_vertices(rings, check), now, now, rings, coming, moving)
     planes = obstacles.swept
     crossing = percept.turn_rad > math.radians(prediction.unswept_angle_deg)
     covers = np.flatnonzero(contains(planes, percept.centre)[:, 0] | crossing)
@@ -147,7 +158,7 @@ def footprints(
         normal, offset = planes.normal.copy(), planes.offset.copy()
         normal[covers], offset[covers] = back_planes.normal, back_planes.offset
         planes = HalfPlanes(normal, offset)
-    return Obstacles(polygons, planes, now, obstacles.present_rings, coming)
+    return Obstacles(polygons, planes, now, obstacles.present_rings, coming, moving)
 
 
 def forecast_times(settings: PredictionSettings) -> FloatArray:

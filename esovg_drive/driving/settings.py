@@ -184,6 +184,25 @@ class TargetSettings(_Checked):
         1.0, "[0, inf)", "A target stops this far short of the first obstacle in its lane."
     )
     lane_change_cost_m: float = _num(2.0, "[0, inf)", "Extra length charged per lane changed.")
+    cross_clear_m: float = _num(
+        0.0,
+        "[0, inf)",
+        "A lane two or more over is a candidate only if no moving vehicle is on the lanes between"
+        " within this far ahead of abreast of the ego (0: abreast; a path across them would cut"
+        " in front of a car beside).",
+    )
+    route_lane_cost_m: float = _num(
+        5.0,
+        "[0, inf)",
+        "Extra length charged per lane still to change from the target's to keep to the route"
+        " (more than ``lane_change_cost_m``: the ego moves towards an exit ramp when it can).",
+    )
+    route_change_m: float = _num(
+        80.0,
+        "(0, inf)",
+        "Road a lane change takes: lanes still to change that need more than what is left"
+        " before they are due are charged ``2 horizon_m`` more each.",
+    )
     oncoming_cost_m: float = _num(
         10.0,
         "[0, inf)",

@@ -7,11 +7,14 @@ in its lane. A lane the map shares with oncoming traffic (a two-way road's passi
 a candidate only while no vehicle coming the other way would meet the ego on it within
 ``oncoming_horizon_s``. The cost of a path to a target is its length, plus
 ``lane_change_cost_m`` per lane changed, plus ``oncoming_cost_m`` in a shared lane, plus
-twice the distance the target falls short of ``horizon_m`` (the way still to go, and back).
+``route_lane_cost_m`` per lane still to change to keep to the route (to an exit ramp; more
+once the road left runs short, see :func:`charge`), plus twice the distance the target falls
+short of ``horizon_m`` (the way still to go, and back).
 """
 
 from __future__ import annotations
 
+import dataclasses
 import math
 from collections.abc import Iterator
 from dataclasses import dataclass
@@ -80,11 +83,26 @@ def cost(length_m: float, target: Target, settings: TargetSettings) -> float:
     return length_m + charge(target, settings) + 2 * shortfall
 
 
+def least_charge(target: Target, settings: TargetSettings) -> float:
+    """A lower bound of :func:`charge` for any target of ``target``'s lane, wherever it is
+    pulled back to (nearer, it may have more room and no shared stretch): lanes changed and
+    lanes still to change to keep to the route, without the urgent or the shared charge."""
+    lanes = settings.lane_change_cost_m * abs(target.lane_offset)
+    return lanes + settings.route_lane_cost_m * target.lanes_to_route
+
+
 def charge(target: Target, settings: TargetSettings) -> float:
-    """What a target costs beyond the path's length and its shortfall: lanes changed and a
-    lane shared with oncoming traffic."""
+    """What a target costs beyond the path's length and its shortfall: lanes changed, a
+    lane shared with oncoming traffic, and lanes still to change to keep to the route,
+    charged ``2 horizon_m`` more each (more than any shortfall) once they need more than
+    ``route_change_m`` of road each, beyond what is left before the first of them is due
+    (conservative when later ones are due farther on)."""
     shared = settings.oncoming_cost_m if target.oncoming else 0.0
-    return settings.lane_change_cost_m * abs(target.lane_offset) + shared
+    to_go = target.lanes_to_route
+    route = settings.route_lane_cost_m * to_go
+    if to_go and to_go * settings.route_change_m > target.route_room_m:
+        route += 2.0 * settings.horizon_m * to_go
+    return settings.lane_change_cost_m * abs(target.lane_offset) + shared + route
 
 
 def pull_back(
@@ -94,7 +112,7 @@ def pull_back(
     present: HalfPlanes,
     region: Region | None,
     settings: TargetSettings,
-    oncoming: HalfPlanes | None = None,
+    oncoming: HalfPlanes,
 ) -> Target | None:
     """The target in a candidate lane, or ``None`` when the lane is no candidate.
 
@@ -106,14 +124,8 @@ def pull_back(
     still needs ``min_horizon_m``, so that the ego brakes for it in time.
     """
     far, ahead = candidate.far, candidate.ahead
-    if far.oncoming and oncoming is not None and len(oncoming):
-        line = ahead if ahead is not None else far.point[None]
-        if len(line) < 2:
-            met = bool(contains(oncoming, far.point).any())
-        else:
-            met = bool(np.isfinite(first_contact(oncoming, line)).any())
-        if met:
-            return None
+    if far.oncoming and _meets(oncoming, ahead, far.point):
+        return None
     target = far
     if ahead is not None and len(planes):
         contact = first_contact(planes, ahead)
@@ -135,12 +147,25 @@ def pull_back(
                 pulled = world.targets(free, (far.lane_offset,))
                 if not pulled:
                     return None
-                target = Target(
-                    point_along(ahead, free), pulled[0].lane_index, far.lane_offset, free
-                )
+                target = dataclasses.replace(
+                    pulled[0], point=point_along(ahead, free), lane_offset=far.lane_offset,
+                    distance_m=free,
+                )  # fmt: skip
+    if target.oncoming and not far.oncoming and _meets(oncoming, ahead, target.point):
+        return None  # pulled back onto a shared lane
     x, y = float(target.point[0]), float(target.point[1])
     if region is not None and not shapely.intersects_xy(region, x, y):
         return None
     if len(planes) and contains(planes, target.point).any():
         return None
     return target
+
+
+def _meets(polygons: HalfPlanes, line: FloatArray | None, point: FloatArray) -> bool:
+    """Whether any of ``polygons`` meets the centre line ``line`` (or holds ``point`` where
+    there is no line)."""
+    if len(polygons) == 0:
+        return False
+    if line is None or len(line) < 2:
+        return bool(contains(polygons, point).any())
+    return bool(np.isfinite(first_contact(polygons, line)).any())

@@ -9,6 +9,7 @@ another vehicle's internals (its route, its controller) is part of it. The envir
 
 from __future__ import annotations
 
+import math
 from dataclasses import dataclass
 from typing import Protocol, runtime_checkable
 
@@ -52,6 +53,10 @@ class Target:
     oncoming: bool = False
     """The lane is shared with traffic the other way (a two-way road's passing lane): the
     map has a lane of the opposite direction on its centre line."""
+    lanes_to_route: int = 0
+    """Lanes still to change from this one to keep to the route (to reach an exit ramp)."""
+    route_room_m: float = math.inf
+    """How far along the route from the target the first of those changes is due, m."""
 
 
 @dataclass(frozen=True)

@@ -7,6 +7,7 @@ does not matter here: every formula is in the world frame).
 from __future__ import annotations
 
 import itertools
+import math
 from collections.abc import Sequence
 from typing import Any
 
@@ -185,6 +186,70 @@ def _next_lane(network: Any, index: LaneIndex, route: Sequence[str]) -> LaneInde
     return (_to, nxt, lane_id)
 
 
+def _joins(network: Any, road: tuple[str, str], nxt: str) -> dict[int, int]:
+    """Lane ``k`` of ``road`` -> the lane of ``road[1] -> nxt`` that it runs into: the one
+    whose start is nearest its end, if that start lies within half the lane's width of its
+    centre line and a lane width of its end (highway-env's roads do not always meet
+    exactly)."""
+    lanes, after = network.graph[road[0]][road[1]], network.graph[road[1]][nxt]
+    starts = [np.asarray(lane.position(0.0, 0.0), dtype=float) for lane in after]
+    out: dict[int, int] = {}
+    for k, lane in enumerate(lanes):
+        length, width = float(lane.length), float(lane.width_at(float(lane.length)))
+        end = np.asarray(lane.position(length, 0.0), dtype=float)
+        j = int(np.argmin([np.hypot(*(start - end)) for start in starts]))
+        along, across = (float(c) for c in lane.local_coordinates(starts[j]))
+        if abs(across) < 0.5 * width and abs(along - length) <= width:
+            out[k] = j
+    return out
+
+
+def _to_route(
+    network: Any, index: LaneIndex, route: tuple[str, ...], lookahead_m: float
+) -> tuple[int, float]:
+    """Lanes still to change, from lane ``index``, to follow ``route`` for ``lookahead_m``
+    past the lane's start, and where the first change is due: the distance (m from the
+    lane's start) to the end of the first road whose lane does not run into the route's next
+    road (``inf`` when none). The route is followed from the first place where it takes
+    ``index``'s road; a lane off the route has none to change."""
+    (_from, _to, k), nodes = index, list(route)
+    legs = [j for j in range(len(nodes) - 1) if (nodes[j], nodes[j + 1]) == (_from, _to)]
+    to_go, due, travelled = 0, math.inf, 0.0
+    for j in range(legs[0] + 1, len(nodes) - 1) if legs else ():
+        if travelled > lookahead_m or nodes[j + 1] not in network.graph.get(nodes[j], {}):
+            break
+        travelled += float(network.get_lane((nodes[j - 1], nodes[j], k)).length)
+        joins = _joins(network, (nodes[j - 1], nodes[j]), nodes[j + 1])
+        if not joins:
+            break
+        if k not in joins:
+            nearest = min(joins, key=lambda i: (abs(i - k), i))
+            to_go += abs(nearest - k)
+            due = min(due, travelled)
+            k = nearest
+        k = joins[k]
+    return to_go, due
+
+
+_RouteKey = tuple[LaneIndex, tuple[str, ...], float]
+_ROUTE: dict[int, tuple[Any, dict[_RouteKey, tuple[int, float]]]] = {}
+
+
+def lanes_to_route(
+    network: Any, index: LaneIndex, route: Sequence[str], lookahead_m: float = 1000.0
+) -> tuple[int, float]:
+    """:func:`_to_route`, computed once per lane and route of a road network."""
+    cached = _ROUTE.get(id(network))
+    if cached is None or cached[0] is not network:
+        if len(_ROUTE) > 16:
+            _ROUTE.clear()
+        cached = _ROUTE[id(network)] = (network, {})
+    key = (index, tuple(route), float(lookahead_m))
+    if key not in cached[1]:
+        cached[1][key] = _to_route(network, index, tuple(route), lookahead_m)
+    return cached[1][key]
+
+
 #: Lanes whose centre lines lie within this of each other (m), running opposite ways, are one
 #: lane shared by both directions (highway-env's two-way road draws its passing lane twice).
 SHARED_LANE_M = 0.5
@@ -278,6 +343,7 @@ def route_targets(
             target_lane = network.get_lane((_from, _to, k))
             s_k = float(target_lane.local_coordinates(anchor)[0])
             s_k = float(min(max(s_k, 0.0), target_lane.length))
+            to_go, due = lanes_to_route(network, (_from, _to, k), route)
             targets.append(
                 Target(
                     point=np.asarray(target_lane.position(s_k, 0.0), dtype=float),
@@ -285,6 +351,8 @@ def route_targets(
                     lane_offset=offset,
                     distance_m=distance,
                     oncoming=shared_with_oncoming(network, (_from, _to, k)),
+                    lanes_to_route=to_go,
+                    route_room_m=due - s_k,
                 )
             )
     return targets

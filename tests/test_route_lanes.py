@@ -1,0 +1,91 @@
+"""Keeping to the route across lanes (an exit ramp), and not cutting across a lane where a
+car is beside the ego."""
+
+from __future__ import annotations
+
+import math
+
+import gymnasium as gym
+import numpy as np
+import pytest
+from test_driving import CAR, LANE_WIDTH_M, FakeWorld, stalled
+from test_oncoming import planned_lane
+
+import esovg_drive  # noqa: F401  (registers the envs)
+from esovg_drive.driving.settings import AgentSettings, TargetSettings
+from esovg_drive.driving.targets import charge
+from esovg_drive.driving.world import Target
+from esovg_drive.sim.road import lanes_to_route
+
+SPEED = 20.0
+
+
+def lanes_of(network) -> list[tuple[str, str, int]]:
+    return [(a, b, k) for a in network.graph for b in network.graph[a]
+            for k in range(len(network.graph[a][b]))]  # fmt: skip
+
+
+def test_the_exit_ramp_is_reached_from_its_lane_only() -> None:
+    env = gym.make("esovg_drive/Exit-v0")
+    env.reset(seed=0)
+    u = env.unwrapped
+    network, route = u.road.network, u.config["route"]
+    for k in range(6):  # six lanes up to x = 400 m, seven to 500 m, the ramp from the seventh
+        assert lanes_to_route(network, ("0", "1", k), route) == (6 - k, 500.0)
+    for k in range(7):
+        assert lanes_to_route(network, ("1", "2", k), route) == (
+            6 - k,
+            100.0 if k < 6 else math.inf,
+        )
+    assert lanes_to_route(network, ("2", "exit", 0), route) == (0, math.inf)
+    # off the route, or on a route that never asks for a lane: nothing to change
+    assert lanes_to_route(network, ("2", "3", 0), route) == (0, math.inf)
+    env.close()
+
+
+@pytest.mark.parametrize(
+    "name", ["Highway-v0", "Roundabout-v0", "Racetrack-v0", "UTurn-v0", "TwoWay-v0"]
+)
+def test_routes_that_any_lane_can_follow_ask_for_no_change(name: str) -> None:
+    env = gym.make(f"esovg_drive/{name}")
+    env.reset(seed=0)
+    u = env.unwrapped
+    network, route = u.road.network, u.config["route"]
+    assert all(lanes_to_route(network, i, route)[0] == 0 for i in lanes_of(network)), name
+    env.close()
+
+
+def test_lanes_still_to_change_are_charged_more_once_the_room_runs_short() -> None:
+    settings = TargetSettings()
+    relaxed = Target(np.zeros(2), ("a", "b", 0), 0, 60.0, False, 3, 3 * settings.route_change_m)
+    urgent = Target(np.zeros(2), ("a", "b", 0), 0, 60.0, False, 3, 3 * settings.route_change_m - 1)
+    assert charge(relaxed, settings) == 3 * settings.route_lane_cost_m
+    assert charge(urgent, settings) == 3 * (settings.route_lane_cost_m + 2 * settings.horizon_m)
+    # more than the shortfall charge of any other target
+    assert charge(urgent, settings) - charge(relaxed, settings) > 2 * settings.horizon_m
+
+
+def test_the_ego_heads_for_the_exit_lane_on_a_free_road() -> None:
+    world = FakeWorld((0.0, 0.0, 0.0, SPEED), [], n_lanes=3, exit_lane=(2, 600.0))
+    assert planned_lane(world) == 2
+    assert planned_lane(FakeWorld((0.0, 0.0, 0.0, SPEED), [], n_lanes=3)) == 0
+
+
+@pytest.mark.parametrize(
+    ("beside_x", "speed", "clear_m", "across"),
+    [
+        (2.0, SPEED, 0.0, False),  # a car abreast in lane 1: not across it
+        (10.0, SPEED, 0.0, True),  # ahead of abreast: allowed by default ...
+        (10.0, SPEED, 15.0, False),  # ... but not with 15 m to keep clear
+        (2.0, 0.0, 0.0, True),  # a standing one is planned round
+        (60.0, SPEED, 15.0, True),  # well ahead: the way across is open
+    ],
+)
+def test_a_lane_two_over_is_not_planned_to_across_a_car_beside(
+    beside_x: float, speed: float, clear_m: float, across: bool
+) -> None:
+    # lane 0 blocked by a stalled car; the route asks for lane 2
+    others = [stalled(25.0, 0), (beside_x, LANE_WIDTH_M, 0.0, *CAR, speed)]
+    world = FakeWorld((0.0, 0.0, 0.0, SPEED), others, n_lanes=3, exit_lane=(2, 300.0))
+    settings = AgentSettings(targets=TargetSettings(cross_clear_m=clear_m))
+    assert (planned_lane(world, settings) == 2) is across
