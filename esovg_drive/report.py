@@ -111,12 +111,43 @@ def _short(run: Run, success: np.ndarray | None) -> str:
     return f"{int(short.sum())} ({int(piled.sum())})"
 
 
+PASSES_NOTE = (
+    "Counted by the env for evaluation (`esovg_drive.sim.passing`): a vehicle within 12 m to "
+    "the side passes from ahead to behind the ego; the side gap is between the two boxes' "
+    "long sides while abreast, negative where they overlapped sideways (met in one lane)."
+)
+
+
 OUTCOME_HEADER = (
     "| run | env | agent | episodes (seeds) | failed | crashed | off-road | success | "
     "short of the goal (with crashed traffic) | "
     "mean time to goal (s) | mean speed (m/s) | lateral accel., worst episode p99 (m/s²) |\n"
     "|---|---|---|---|---|---|---|---|---|---|---|---|"
 )
+
+
+PASSES_HEADER = (
+    "| run | env | agent | overtakes per episode | oncoming vehicles gone by | least side gap "
+    "to one (m) | episodes where one went by overlapping sideways |\n"
+    "|---|---|---|---|---|---|---|"
+)
+
+
+def passes_row(run: Run) -> str | None:
+    """Overtakes and oncoming passes (``None`` for a run without those columns, or where
+    nothing passed)."""
+    if not run.episodes or "overtakes" not in run.episodes[0]:
+        return None
+    overtakes, passed = run.column("overtakes"), run.column("oncoming_passed")
+    gaps = run.column("oncoming_gap_m")
+    if not (np.nansum(overtakes) or np.nansum(passed)):
+        return None
+    least = f"{float(np.nanmin(gaps)):.2f}" if np.isfinite(gaps).any() else "-"
+    met = int(np.sum(gaps < 0))
+    return (
+        f"| `{run.path.name}` | {run.env} | {run.agent} | {_mean(overtakes, 2)} "
+        f"| {int(np.nansum(passed))} | {least} | {met} |"
+    )
 
 
 def latency_row(run: Run) -> str:
@@ -245,6 +276,9 @@ def report(paths: Sequence[Path], compare: Sequence[tuple[Path, Path]] = ()) -> 
     if not runs:
         return "\n".join(head)
     lines = [*head, "### Outcomes", "", OUTCOME_HEADER, *(outcome_row(r) for r in runs), ""]
+    passes = [row for row in (passes_row(r) for r in runs) if row is not None]
+    if passes:
+        lines += ["### Passes", "", PASSES_NOTE, "", PASSES_HEADER, *passes, ""]
     lines += ["### Planning cost", "", LATENCY_NOTE, "", LATENCY_HEADER]
     lines += [*(latency_row(r) for r in runs), ""]
     if compare:

@@ -17,7 +17,9 @@ EPISODE = ("episode", "seed", "crashed", "offroad", "failed", "success", "time_t
 STEP = ("episode", "step", "x_m", "y_m", "heading_rad", "speed_mps")
 
 
-def make_run(folder: Path, agent: str, episodes: list[dict], steps: list[dict]) -> Path:
+def make_run(
+    folder: Path, agent: str, episodes: list[dict], steps: list[dict], fields: tuple = ()
+) -> Path:
     folder.mkdir()
     record = {
         "host": "box", "cpu": "cpu", "cpu_count": 2, "python": "3.11", "numpy": "1",
@@ -27,9 +29,10 @@ def make_run(folder: Path, agent: str, episodes: list[dict], steps: list[dict]) 
         "settings": {"env": {"name": "roundabout"}, "agent": {"name": agent}, "workers": 1},
     }  # fmt: skip
     (folder / "run.json").write_text(json.dumps(record))
-    for name, fields, rows in (("episodes.csv", EPISODE, episodes), ("steps.csv", STEP, steps)):
+    tables = (("episodes.csv", (*EPISODE, *fields), episodes), ("steps.csv", STEP, steps))
+    for name, columns, rows in tables:
         with (folder / name).open("w", newline="") as f:
-            writer = csv.DictWriter(f, fieldnames=fields)
+            writer = csv.DictWriter(f, fieldnames=columns)
             writer.writeheader()
             writer.writerows(rows)
     return folder
@@ -134,3 +137,17 @@ def test_a_benchmark_folder_is_its_own_tables_and_record(tmp_path: Path) -> None
     (bench / "static_header.json").write_text("{")
     with pytest.raises(ReportError, match="unreadable benchmark record"):
         report([bench])
+
+
+def test_passes_are_tabled_for_runs_that_count_them(tmp_path: Path) -> None:
+    counted = ("overtakes", "oncoming_passed", "oncoming_gap_m")
+    rows = [
+        episode(0, True, overtakes=2, oncoming_passed=1, oncoming_gap_m=1.5),
+        episode(1, True, overtakes=0, oncoming_passed=2, oncoming_gap_m=-0.25),
+        episode(2, True, overtakes=1, oncoming_passed=0, oncoming_gap_m="inf"),
+    ]
+    run = make_run(tmp_path / "a", "esovg", rows, steps(0, [0.0]), counted)
+    plain = make_run(tmp_path / "b", "idm", [episode(0, True)], steps(0, [0.0]))
+    page = report([run, plain])
+    assert "| `a` | roundabout | esovg | 1.00 | 3 | -0.25 | 1 |" in page
+    assert "| `b` |" not in page.split("### Passes")[1].split("###")[0]
