@@ -182,3 +182,23 @@ def test_a_target_pulled_back_in_a_shared_lane_is_still_shared_and_checked() -> 
     assert own.oncoming  # and so charged oncoming_cost_m, like the far target
     coming_car = FakeWorld(ego, [leader, coming(150.0)], n_lanes=2, shared=frozenset({0}))
     assert _targets(coming_car)[0] is None
+
+
+def test_without_a_plan_the_ego_keeps_to_the_nearest_lane_not_shared() -> None:
+    from esovg_drive.driving.targets import keep_lane_path
+
+    shared = FakeWorld((0.0, 0.0, 0.0, SPEED), [], n_lanes=2, shared=frozenset({0}))
+    assert np.allclose(keep_lane_path(shared, 60.0)[:, 1], LANE_WIDTH_M)  # lane 1's centre
+    plain = FakeWorld((0.0, 0.0, 0.0, SPEED), [], n_lanes=2)
+    assert np.allclose(keep_lane_path(plain, 60.0)[:, 1], 0.0)
+    # in the shared lane, an oncoming car ahead and a car abreast in lane 1: no target at all
+    world = FakeWorld(
+        (0.0, 0.0, 0.0, SPEED),
+        [coming(120.0), (0.0, LANE_WIDTH_M, 0.0, *CAR, SPEED)],
+        n_lanes=2,
+        shared=frozenset({0}),
+    )
+    agent = PlanningAgent(AgentSettings())
+    agent.act(world)
+    assert agent.last is not None and not agent.last.path_found
+    assert agent.last.path[-1][1] == pytest.approx(LANE_WIDTH_M)  # it steers for lane 1

@@ -21,6 +21,7 @@ from esovg_drive.driving.planning import PlanChoice, Start, choose_path, start_p
 from esovg_drive.driving.prediction import Obstacles, footprints
 from esovg_drive.driving.settings import AgentSettings
 from esovg_drive.driving.speed import acceleration, desired_speed, leader, nearer, yield_point
+from esovg_drive.driving.targets import keep_lane_path
 from esovg_drive.driving.tracking import hold_lateral, pursuit_params, steer
 from esovg_drive.driving.world import ControlLimits, World
 from esovg_drive.geometry import FloatArray
@@ -166,7 +167,7 @@ class PlanningAgent:
             )
             desired = desired_speed(world, speed, np.asarray(choice.best.path), s.speed)
         else:
-            path = world.lane_path(max(s.targets.horizon_m, 10.0))
+            path = keep_lane_path(world, max(s.targets.horizon_m, 10.0))
             command = pure_pursuit(centre, heading, speed, path, pursuit_params(s.tracking))
             path = np.vstack([centre, path[1:]])
             desired = desired_speed(world, speed, None, s.speed)

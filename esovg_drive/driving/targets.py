@@ -169,3 +169,15 @@ def _meets(polygons: HalfPlanes, line: FloatArray | None, point: FloatArray) -> 
     if line is None or len(line) < 2:
         return bool(contains(polygons, point).any())
     return bool(np.isfinite(first_contact(polygons, line)).any())
+
+
+def keep_lane_path(world: World, distance_m: float) -> FloatArray:
+    """The centre line to keep to when no target has a path: the ego's lane ahead or, where
+    the map shares that lane with oncoming traffic, the nearest lane beside it that it does
+    not (braking in a passing lane would wait there for what comes)."""
+    here = world.targets(0.0, (0, -1, 1))
+    if any(t.lane_offset == 0 and t.oncoming for t in here):
+        for t in sorted(here, key=lambda t: (abs(t.lane_offset), t.lane_offset)):
+            if not t.oncoming:
+                return world.lane_path(distance_m, t.lane_index, t.point)
+    return world.lane_path(distance_m)
