@@ -74,7 +74,7 @@ def exception_message(exc: BaseException) -> str:
 
 def failed_result(episode: int, seed: int, error: str, trace: str = "") -> Any:
     """The :class:`esovg_drive.runner.EpisodeResult` of a failed episode: no step rows."""
-    from esovg_drive.runner import EPISODE_FIELDS, EpisodeResult
+    from esovg_drive.episode import EPISODE_FIELDS, EpisodeResult
 
     row: dict[str, Any] = {key: "" for key in EPISODE_FIELDS}
     row.update(episode=episode, seed=seed, failed=True, error=error)

@@ -13,7 +13,7 @@ from typing import TYPE_CHECKING, Any
 from tqdm import tqdm
 
 if TYPE_CHECKING:
-    from esovg_drive.runner import EpisodeResult
+    from esovg_drive.episode import EpisodeResult
 
 
 def _flag(value: Any) -> bool:

@@ -151,7 +151,7 @@ def _write_rows_atomic(path: Path, fields: tuple[str, ...], rows: list[dict[str,
 
 def _recover(out: Path) -> tuple[list[dict[str, str]], list[dict[str, str]]]:
     """Keep the finished episodes in ``out`` (rewritten whole); return their rows."""
-    from esovg_drive.runner import EPISODE_FIELDS, STEP_FIELDS  # runner imports this module
+    from esovg_drive.episode import EPISODE_FIELDS, STEP_FIELDS
 
     episodes: list[dict[str, str]] = []
     seen: set[int] = set()
