@@ -387,3 +387,19 @@ def test_each_preset_makes_its_scenario(name: str) -> None:
     config = env.unwrapped.config
     assert {k: config[k] for k in preset.config} == dict(preset.config)
     env.close()
+
+
+def test_the_intersection_leaves_other_scenarios_idm_cars_as_they_were() -> None:
+    # highway-env's intersection sets jam distance and comfort accelerations on the class of
+    # its other vehicles at every reset: a later highway in the same process would differ
+    from highway_env.vehicle.behavior import IDMVehicle
+
+    fields = ("DISTANCE_WANTED", "COMFORT_ACC_MAX", "COMFORT_ACC_MIN")
+    before = [getattr(IDMVehicle, f) for f in fields]
+    env = gym.make("esovg_drive/Intersection-v0")
+    env.reset(seed=0)
+    assert [getattr(IDMVehicle, f) for f in fields] == before
+    kinds = {type(v) for v in env.unwrapped.road.vehicles if v is not env.unwrapped.vehicle}
+    assert kinds and all(issubclass(k, IDMVehicle) for k in kinds)
+    assert all(k.DISTANCE_WANTED == 7 for k in kinds)  # highway-env's own values
+    env.close()

@@ -84,11 +84,19 @@ from highway_env.envs.intersection_env import IntersectionEnv
 from highway_env.envs.racetrack_env import RacetrackEnv
 from highway_env.envs.two_way_env import TwoWayEnv
 from highway_env.envs.u_turn_env import UTurnEnv
+from highway_env.vehicle.behavior import IDMVehicle
 
 from esovg_drive.sim.envs import _ReplanningMixin
 
 #: The racetrack's lap, as a closed route of network nodes.
 LAP = ["a", "b", "c", "d", "e", "f", "g", "h", "i", "a"]
+
+
+class IntersectionVehicle(IDMVehicle):
+    """highway-env's IDM car for the intersection. highway-env's intersection sets its jam
+    distance and comfort accelerations on the class of ``other_vehicles_type`` at every
+    reset; on this subclass that leaves every other scenario's IDM cars in the same process
+    as they were."""
 
 
 class EsovgIntersectionEnv(_ReplanningMixin, IntersectionEnv):
@@ -102,6 +110,7 @@ class EsovgIntersectionEnv(_ReplanningMixin, IntersectionEnv):
             {
                 "duration": 25,
                 "destination": "o1",  # highway-env's (only its discrete-action ego uses it)
+                "other_vehicles_type": f"{__name__}.IntersectionVehicle",
                 "route": ["o0", "ir0", "il1", "o1"],
                 "goal_on_last_edge_m": 25.0,
             }
