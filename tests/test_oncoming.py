@@ -47,6 +47,10 @@ def test_the_two_way_roads_passing_lane_is_shared_and_no_other_lane_is() -> None
         ("Highway-v0", set()),
         ("UTurn-v0", set()),
         ("Intersection-v0", set()),
+        ("Roundabout-v0", set()),
+        ("Merge-v0", set()),
+        ("Exit-v0", set()),
+        ("Racetrack-v0", set()),
     ]:
         env = gym.make(f"esovg_drive/{name}")
         env.reset(seed=0)
