@@ -8,7 +8,7 @@ from __future__ import annotations
 
 import itertools
 import math
-from collections.abc import Sequence
+from collections.abc import Callable, Sequence
 from typing import Any
 
 import numpy as np
@@ -231,23 +231,30 @@ def _to_route(
     return to_go, due
 
 
-_RouteKey = tuple[LaneIndex, tuple[str, ...], float]
-_ROUTE: dict[int, tuple[Any, dict[_RouteKey, tuple[int, float]]]] = {}
+#: Map facts computed once per road network: ``id(network) -> (network, {key: value})``
+#: (the network is kept, so a new one never takes an old one's id while cached).
+_PER_NETWORK: dict[int, tuple[Any, dict[tuple[Any, ...], Any]]] = {}
+
+
+def _memo(network: Any, key: tuple[Any, ...], compute: Callable[[], Any]) -> Any:
+    """``compute()``, once per ``key`` and road network."""
+    cached = _PER_NETWORK.get(id(network))
+    if cached is None or cached[0] is not network:
+        if len(_PER_NETWORK) > 16:
+            _PER_NETWORK.clear()
+        cached = _PER_NETWORK[id(network)] = (network, {})
+    if key not in cached[1]:
+        cached[1][key] = compute()
+    return cached[1][key]
 
 
 def lanes_to_route(
     network: Any, index: LaneIndex, route: Sequence[str], lookahead_m: float = 1000.0
 ) -> tuple[int, float]:
     """:func:`_to_route`, computed once per lane and route of a road network."""
-    cached = _ROUTE.get(id(network))
-    if cached is None or cached[0] is not network:
-        if len(_ROUTE) > 16:
-            _ROUTE.clear()
-        cached = _ROUTE[id(network)] = (network, {})
-    key = (index, tuple(route), float(lookahead_m))
-    if key not in cached[1]:
-        cached[1][key] = _to_route(network, index, tuple(route), lookahead_m)
-    return cached[1][key]
+    nodes = tuple(route)
+    key = ("route", index, nodes, float(lookahead_m))
+    return _memo(network, key, lambda: _to_route(network, index, nodes, lookahead_m))  # type: ignore[no-any-return]
 
 
 #: Lanes whose centre lines lie within this of each other (m), running opposite ways, are one
@@ -283,20 +290,9 @@ def _shared(network: Any, index: LaneIndex) -> bool:
     return False
 
 
-_SHARED: dict[int, tuple[Any, dict[LaneIndex, bool]]] = {}
-
-
 def shared_with_oncoming(network: Any, index: LaneIndex) -> bool:
     """:func:`_shared`, computed once per lane of a road network (only lanes asked for)."""
-    cached = _SHARED.get(id(network))
-    if cached is None or cached[0] is not network:
-        if len(_SHARED) > 16:
-            _SHARED.clear()
-        cached = _SHARED[id(network)] = (network, {})
-    lanes = cached[1]
-    if index not in lanes:
-        lanes[index] = _shared(network, index)
-    return lanes[index]
+    return _memo(network, ("shared", index), lambda: _shared(network, index))  # type: ignore[no-any-return]
 
 
 def route_targets(
