@@ -11,8 +11,10 @@ Two forecasts, world frame (m, rad, s):
 
 from __future__ import annotations
 
+import functools
 import math
-from dataclasses import dataclass, field
+from collections.abc import Callable
+from dataclasses import dataclass
 
 import numpy as np
 from numpy.typing import NDArray
@@ -46,11 +48,16 @@ class Obstacles:
     """Present footprints (what the leader search meets)."""
     present_rings: FloatArray
     """``(N, V, 2)`` the present footprints' vertex rings."""
-    oncoming: HalfPlanes = field(default_factory=lambda: _no_planes())
-    """Vehicles in sensor range coming the other way, swept over ``oncoming_horizon_s``
-    (not row for row: what a lane shared with oncoming traffic is checked against)."""
+    oncoming_of: Callable[[], HalfPlanes] | None = None
+    """Makes :attr:`oncoming` when first asked (most roads have no lane to check)."""
     moving: NDArray[np.bool_] | None = None
     """Row for row, whether the vehicle moves (``None``: not known, none taken as moving)."""
+
+    @functools.cached_property
+    def oncoming(self) -> HalfPlanes:
+        """Vehicles in sensor range coming the other way, swept over ``oncoming_horizon_s``
+        (not row for row: what a lane shared with oncoming traffic is checked against)."""
+        return _no_planes() if self.oncoming_of is None else self.oncoming_of()
 
     def moving_present(self) -> HalfPlanes:
         """The present footprints of the moving vehicles."""
@@ -66,7 +73,7 @@ class Obstacles:
             self.planes.subset(keep),
             self.present.subset(keep),
             self.present_rings[keep],
-            self.oncoming,
+            lambda: self.oncoming,
             None if self.moving is None else self.moving[keep],
         )
 
@@ -140,7 +147,7 @@ def footprints(
     obstacles = _cspace(percept, perception, prediction)
     now = obstacles.present
     check = perception.footprint != "aligned"  # closed-form aligned rings are simple
-    coming = oncoming(percept, perception, prediction)
+    coming = functools.partial(oncoming, percept, perception, prediction)
     moving = np.asarray(nearby.speed > prediction.standing_speed_mps, dtype=bool)
     if len(nearby) == 0 or horizon <= 0:
         rings = obstacles.present_rings
