@@ -761,9 +761,7 @@ def _targets(world: FakeWorld, settings: TargetSettings | None = None) -> dict[i
     t = settings or TargetSettings()
     percept, obstacles = _pipeline(world, NO_SLACK)
     return {
-        c.lane_offset: pull_back(
-            world, c, obstacles.planes, obstacles.present, percept.region, t, obstacles.oncoming
-        )
+        c.lane_offset: pull_back(world, c, obstacles, percept.region, t)
         for c in candidates(world, percept.centre, t)
     }
 
@@ -927,9 +925,7 @@ def test_the_reach_bound_with_the_shortfall_charge_bounds_every_target(
     percept, obstacles = _pipeline(world)
     start = percept.centre
     for c in candidates(world, start, t):
-        target = pull_back(
-            world, c, obstacles.planes, obstacles.present, percept.region, t, obstacles.oncoming
-        )
+        target = pull_back(world, c, obstacles, percept.region, t)
         if target is None:
             continue
         straight = float(np.hypot(*(target.point - start)))

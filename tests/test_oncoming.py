@@ -112,6 +112,28 @@ def test_the_same_road_with_no_lane_shared_overtakes_whatever_comes() -> None:
     assert planned_lane(world) == 0  # the rule is the map's flag, nothing else
 
 
+def test_the_oncoming_sweep_is_made_only_where_a_lane_is_shared(
+    monkeypatch: pytest.MonkeyPatch,
+) -> None:
+    import esovg_drive.driving.prediction as prediction
+
+    calls: list[int] = []
+    real = prediction.oncoming
+
+    def counted(*args: object) -> object:
+        calls.append(1)
+        return real(*args)  # type: ignore[arg-type]
+
+    monkeypatch.setattr(prediction, "oncoming", counted)
+    for shared, lane in [(frozenset(), 0), (frozenset({0}), 1)]:
+        calls.clear()
+        world = FakeWorld(
+            (0.0, 4.0, 0.0, SPEED), [slow_leader(), coming(100.0)], n_lanes=2, shared=shared
+        )
+        assert planned_lane(world) == lane
+        assert len(calls) == (1 if shared else 0)  # made once, and only for a shared lane
+
+
 def test_in_the_shared_lane_the_ego_heads_back_when_a_car_comes() -> None:
     world = FakeWorld(
         (0.0, 0.0, 0.0, SPEED),

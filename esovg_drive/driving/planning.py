@@ -185,15 +185,7 @@ def choose_path(
         bound = candidate.reach_bound(start.point) + least_charge(candidate.far, targets)
         if choice.best_cost <= bound:
             continue
-        target = pull_back(
-            world,
-            candidate,
-            obstacles.planes,
-            obstacles.present,
-            region,
-            targets,
-            obstacles.oncoming,
-        )
+        target = pull_back(world, candidate, obstacles, region, targets)
         if target is None:
             continue
         if choice.best_cost <= cost(

@@ -24,6 +24,7 @@ import shapely
 
 from esovg_drive.convex import HalfPlanes, contains, first_contact, point_along, polyline_length
 from esovg_drive.driving.perception import Region
+from esovg_drive.driving.prediction import Obstacles
 from esovg_drive.driving.settings import TargetSettings
 from esovg_drive.driving.world import Target, World
 from esovg_drive.geometry import FloatArray
@@ -108,23 +109,23 @@ def charge(target: Target, settings: TargetSettings) -> float:
 def pull_back(
     world: World,
     candidate: Candidate,
-    planes: HalfPlanes,
-    present: HalfPlanes,
+    obstacles: Obstacles,
     region: Region | None,
     settings: TargetSettings,
-    oncoming: HalfPlanes,
 ) -> Target | None:
     """The target in a candidate lane, or ``None`` when the lane is no candidate.
 
     A lane whose free stretch is shorter than ``min_horizon_m`` is none, nor is a target off
     the region or inside an obstacle, nor a lane shared with oncoming traffic that one of
-    the ``oncoming`` polygons meets. In the ego's own lane a vehicle that is on the lane
-    now (its ``present`` polygon meets it too) is a leader to follow however close
+    the ``obstacles.oncoming`` polygons meets (made only for such a lane). In the ego's own
+    lane a vehicle that is on the lane now (its ``present`` polygon meets it too) is a
+    leader to follow however close
     (``min_free_m``); one that only comes into the lane (entering a roundabout, merging)
     still needs ``min_horizon_m``, so that the ego brakes for it in time.
     """
     far, ahead = candidate.far, candidate.ahead
-    if far.oncoming and _meets(oncoming, ahead, far.point):
+    planes, present = obstacles.planes, obstacles.present
+    if far.oncoming and _meets(obstacles.oncoming, ahead, far.point):
         return None
     target = far
     if ahead is not None and len(planes):
@@ -151,7 +152,7 @@ def pull_back(
                     pulled[0], point=point_along(ahead, free), lane_offset=far.lane_offset,
                     distance_m=free,
                 )  # fmt: skip
-    if target.oncoming and not far.oncoming and _meets(oncoming, ahead, target.point):
+    if target.oncoming and not far.oncoming and _meets(obstacles.oncoming, ahead, target.point):
         return None  # pulled back onto a shared lane
     x, y = float(target.point[0]), float(target.point[1])
     if region is not None and not shapely.intersects_xy(region, x, y):
