@@ -17,6 +17,10 @@ CORE_MODULES = [
     "esovg_drive.visibility",
     "esovg_drive.search",
     "esovg_drive.planner",
+    "esovg_drive.solve",
+    "esovg_drive.plan_result",
+    "esovg_drive.graph",
+    "esovg_drive.freespace",
     "esovg_drive.cspace",
     "esovg_drive.control",
 ]
