@@ -17,6 +17,7 @@ from shapely.geometry import MultiPolygon, Polygon
 
 from esovg_drive.driving.world import LaneIndex, Target
 from esovg_drive.geometry import FloatArray
+from esovg_drive.sim.nearest_lane import closest_lane_index
 
 #: A lane of the route holds the ego from this far before its start (m): a roundabout's
 #: exit begins a few metres off the ring (see :func:`route_lane_index`).
@@ -236,7 +237,7 @@ def _to_route(
 _PER_NETWORK: dict[int, tuple[Any, dict[tuple[Any, ...], Any]]] = {}
 
 
-def _memo(network: Any, key: tuple[Any, ...], compute: Callable[[], Any]) -> Any:
+def memo(network: Any, key: tuple[Any, ...], compute: Callable[[], Any]) -> Any:
     """``compute()``, once per ``key`` and road network."""
     cached = _PER_NETWORK.get(id(network))
     if cached is None or cached[0] is not network:
@@ -254,7 +255,7 @@ def lanes_to_route(
     """:func:`_to_route`, computed once per lane and route of a road network."""
     nodes = tuple(route)
     key = ("route", index, nodes, float(lookahead_m))
-    return _memo(network, key, lambda: _to_route(network, index, nodes, lookahead_m))  # type: ignore[no-any-return]
+    return memo(network, key, lambda: _to_route(network, index, nodes, lookahead_m))  # type: ignore[no-any-return]
 
 
 #: Lanes whose centre lines lie within this of each other (m), running opposite ways, are one
@@ -292,7 +293,7 @@ def _shared(network: Any, index: LaneIndex) -> bool:
 
 def shared_with_oncoming(network: Any, index: LaneIndex) -> bool:
     """:func:`_shared`, computed once per lane of a road network (only lanes asked for)."""
-    return _memo(network, ("shared", index), lambda: _shared(network, index))  # type: ignore[no-any-return]
+    return memo(network, ("shared", index), lambda: _shared(network, index))  # type: ignore[no-any-return]
 
 
 def route_targets(
@@ -428,7 +429,7 @@ def lane_branches(
     end stops there.
     """
     point = np.asarray(position, dtype=float)
-    index = network.get_closest_lane_index(point, heading)
+    index = closest_lane_index(network, point, heading)
     lane = network.get_lane(index)
     s0, r = (float(c) for c in lane.local_coordinates(point))
     if not (-LANE_ENTRY_M <= s0 <= lane.length and abs(r) <= lane.width_at(max(s0, 0.0))):
