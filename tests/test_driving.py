@@ -149,8 +149,10 @@ class FakeWorld:
         drivable: Polygon | None = None,
         shared: frozenset[int] = frozenset(),
         exit_lane: tuple[int, float] | None = None,
+        keep_out: Polygon | None = None,
     ) -> None:
         self.state = VehicleState(*ego)
+        self.keep_out = keep_out  # the map's lanes to keep off
         self.shared = shared  # lanes shared with oncoming traffic
         self.exit_lane = exit_lane  # the route leaves by this lane at this x
         self.others = others if isinstance(others, Boxes) else boxes(list(others))
@@ -183,6 +185,7 @@ class FakeWorld:
             ego_lane=("a", "b", self.lane()),
             route=("a", "b"),
             time_s=self.time_s,
+            keep_out=self.keep_out,
         )
 
     def targets(self, distance_m: float, lane_offsets: tuple[int, ...]) -> list[Target]:

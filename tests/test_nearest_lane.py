@@ -3,6 +3,7 @@ at random poses and where lanes tie (midway between two centre lines, at lane en
 
 from __future__ import annotations
 
+import itertools
 import math
 
 import gymnasium as gym
@@ -44,7 +45,7 @@ def special_points(network: object) -> list[np.ndarray]:
         for s in (0.0, 0.5 * length, length):
             for r in (0.0, 2.0, -2.0, 4.0):
                 points.append(np.asarray(lane.position(s, r), dtype=float))
-    for a, b in zip(lanes, lanes[1:], strict=False):
+    for a, b in itertools.pairwise(lanes):
         pa = np.asarray(a.position(0.5 * float(a.length), 0.0), dtype=float)
         pb = np.asarray(b.position(0.5 * float(b.length), 0.0), dtype=float)
         points.append(0.5 * (pa + pb))

@@ -59,18 +59,28 @@ class RoadWindow:
 
     def __init__(self, settings: PerceptionSettings) -> None:
         self.settings = settings
-        self._key: tuple[int, float] | None = None
+        self._key: tuple[int, float, int] | None = None
         self._shrunk: Region | None = None
         self._cells: dict[tuple[int, int], Region | None] = {}
 
     def region(
-        self, drivable: Region, half_width_m: float, centre: FloatArray, reach_m: float
+        self,
+        drivable: Region,
+        half_width_m: float,
+        centre: FloatArray,
+        reach_m: float,
+        keep_out: Region | None = None,
     ) -> Region | None:
-        """The road shrunk by ``half_width_m`` within a window reaching at least
-        ``reach_m`` from ``centre`` in every direction (prepared for fast queries)."""
-        key = (id(drivable), half_width_m)
+        """The road shrunk by ``half_width_m``, less ``keep_out`` grown by ``half_width_m
+        - road_margin_m + keep_out_margin_m``, within a window reaching at least ``reach_m``
+        from ``centre`` in every direction (prepared for fast queries)."""
+        key = (id(drivable), half_width_m, id(keep_out))
         if self._key != key:
             self._shrunk = drivable.buffer(-half_width_m, join_style="mitre")
+            if keep_out is not None:
+                s = self.settings
+                grow = half_width_m - s.road_margin_m + s.keep_out_margin_m
+                self._shrunk = self._shrunk.difference(keep_out.buffer(grow, join_style="mitre"))
             self._key = key
             self._cells = {}
         step = self.settings.region_cell_m
@@ -108,7 +118,7 @@ def perceive(
         nearby=nearby,
         nearby_index=index,
         turn_rad=heading_difference(nearby.heading, float(ego.heading[0])),
-        region=window.region(scene.drivable, half_width, centre, reach),
+        region=window.region(scene.drivable, half_width, centre, reach, scene.keep_out),
         reach_m=reach,
         seen=seen,
     )

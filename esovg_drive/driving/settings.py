@@ -107,6 +107,12 @@ class PerceptionSettings(_Checked):
         "The road is shrunk by half the ego's width plus this (room for a car's corners when it is"
         " not parallel to the road's edge).",
     )
+    keep_out_margin_m: float = _num(
+        0.2,
+        "[0, inf)",
+        "The ego keeps half its width plus this off the lanes the map says it keeps off (those"
+        " running against its route beside it: the other side of the road).",
+    )
     window_margin_m: float = _num(
         30.0,
         "[0, inf)",

@@ -28,7 +28,8 @@ class PlanningScene:
 
     ``others`` holds every other vehicle and static object (speed 0) as boxes;
     ``drivable`` is the whole road surface (not shrunk); ``ego_lane`` is the ego's lane
-    along its route and ``route`` the node list it follows.
+    along its route and ``route`` the node list it follows; ``keep_out`` the surface of the
+    lanes the map says the ego keeps off (running against its route beside it), if any.
     """
 
     ego: Boxes
@@ -37,6 +38,7 @@ class PlanningScene:
     ego_lane: LaneIndex
     route: tuple[str, ...]
     time_s: float
+    keep_out: Polygon | MultiPolygon | None = None
 
 
 @dataclass(frozen=True)
