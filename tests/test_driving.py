@@ -564,20 +564,26 @@ def test_the_region_is_none_where_the_road_is_too_narrow() -> None:
 def test_the_road_window_is_cached_per_cell_and_per_road() -> None:
     window = RoadWindow(PerceptionSettings(region_cell_m=25.0))
     road = box(-500.0, -2.0, 500.0, 10.0)
-    first = window.region(road, 1.8, np.array([1.0, 4.0]), 90.0)
-    assert window.region(road, 1.8, np.array([24.9, 0.1]), 90.0) is first  # the same cell
-    other_cell = window.region(road, 1.8, np.array([25.1, 4.0]), 90.0)
+    first = window.region(road, 1.0, np.array([1.0, 4.0]), 90.0)
+    assert window.region(road, 1.0, np.array([24.9, 0.1]), 90.0) is first  # the same cell
+    other_cell = window.region(road, 1.0, np.array([25.1, 4.0]), 90.0)
     assert other_cell is not first
     assert other_cell.bounds[0] == pytest.approx(25.0 - 90.0)
-    assert window.region(road, 1.8, np.array([1.0, 4.0]), 90.0) is first  # still cached
+    assert window.region(road, 1.0, np.array([1.0, 4.0]), 90.0) is first  # still cached
     # The same shape as a new object is another road: recomputed.
     again = box(-500.0, -2.0, 500.0, 10.0)
-    fresh = window.region(again, 1.8, np.array([1.0, 4.0]), 90.0)
+    fresh = window.region(again, 1.0, np.array([1.0, 4.0]), 90.0)
     assert fresh is not first
     assert fresh.equals(first)
     # Another half width is another shrinking.
-    wider = window.region(again, 0.5, np.array([1.0, 4.0]), 90.0)
-    assert wider.bounds[1] == pytest.approx(-1.5)
+    wider = window.region(again, 0.2, np.array([1.0, 4.0]), 90.0)
+    assert wider.bounds[1] == pytest.approx(-2.0 + 0.2 + 0.8)  # half width + road margin
+    # Lanes kept off are part of the key (by identity): another keep-out, another region.
+    lane = box(-500.0, 2.0, 500.0, 6.0)
+    kept = window.region(again, 0.2, np.array([1.0, 4.0]), 90.0, keep_out=lane)
+    assert not kept.equals(wider) and not shapely.intersects_xy(kept, 0.0, 4.0)
+    assert window.region(again, 0.2, np.array([1.0, 4.0]), 90.0, keep_out=lane) is kept
+    assert window.region(again, 0.2, np.array([1.0, 4.0]), 90.0).equals(wider)
 
 
 # --- 3. prediction ---------------------------------------------------------------------------

@@ -14,8 +14,9 @@ from test_driving import LANE_WIDTH_M, FakeWorld, percept_of, stalled
 
 import esovg_drive  # noqa: F401  (registers the envs)
 from esovg_drive.driving import PlanningAgent
+from esovg_drive.driving.perception import RoadWindow
 from esovg_drive.driving.settings import PerceptionSettings
-from esovg_drive.sim.keep_out import keep_out_area, lanes_against_route
+from esovg_drive.sim.keep_out import keep_out_area, lanes_against_route, route_lanes
 
 
 @pytest.mark.parametrize(
@@ -84,3 +85,37 @@ def test_a_car_stalled_ahead_is_not_passed_through_a_lane_kept_off() -> None:
     assert agent.last.target is None or agent.last.target[1] < 0.5 * LANE_WIDTH_M
     assert agent.last.path_found is False or np.all(agent.last.path[:, 1] < 0.5 * LANE_WIDTH_M)
     assert math.isfinite(agent.last.gap_m)  # it slows for the car instead
+
+
+@pytest.mark.parametrize(
+    ("name", "route"),
+    [
+        ("Roundabout-v0", None),
+        ("Intersection-v0", None),
+        ("Intersection-v0", ["o0", "ir0", "il2", "o2"]),  # straight on
+        ("Intersection-v0", ["o0", "ir0", "il3", "o3"]),  # right
+        ("TwoWay-v0", None),
+        ("UTurn-v0", None),
+    ],
+)
+def test_the_routes_own_lanes_stay_in_the_region(name: str, route: list[str] | None) -> None:
+    # Every point of the route's lane centre lines that the shrunk road holds is in the
+    # region with the lanes kept off cut out: keeping off never closes the ego's own way.
+    env = gym.make(f"esovg_drive/{name}", config={"route": route} if route else {})
+    env.reset(seed=0)
+    u = env.unwrapped
+    route = u.config["route"]
+    keep_out = keep_out_area(u.road.network, route)
+    settings = PerceptionSettings()
+    half = 0.5 * float(u.vehicle.WIDTH)
+    whole = RoadWindow(settings).region(u.drivable, half, np.zeros(2), 1e4)
+    kept = RoadWindow(settings).region(u.drivable, half, np.zeros(2), 1e4, keep_out)
+    checked = 0
+    for index in route_lanes(u.road.network, route):
+        lane = u.road.network.get_lane(index)
+        for s in np.arange(0.0, float(lane.length), 2.0):
+            x, y = (float(c) for c in lane.position(float(s), 0.0))
+            if shapely.intersects_xy(whole, x, y):
+                checked += 1
+                assert shapely.intersects_xy(kept, x, y), (index, s)
+    assert checked > 20

@@ -102,3 +102,12 @@ def test_on_the_roundabout_most_lanes_are_ruled_out_without_scoring() -> None:
     lower = bounds.lower_bounds(point)
     best = min(lane.distance_with_heading(point, heading) for lane in bounds.lanes)
     assert np.count_nonzero(lower <= best) < len(bounds.lanes) / 3
+
+
+@pytest.mark.parametrize("heading", [None, math.nan])
+def test_without_a_finite_heading_the_answer_is_still_highway_envs(heading: float | None) -> None:
+    network = network_of("Roundabout-v0")
+    for point in special_points(network)[::7]:
+        assert closest_lane_index(network, point, heading) == network.get_closest_lane_index(
+            point, heading
+        )

@@ -7,6 +7,7 @@ the ego that snaps to a grid, so that one clipped region serves many steps.
 
 from __future__ import annotations
 
+import math
 from dataclasses import dataclass
 from typing import TypeAlias
 
@@ -55,33 +56,36 @@ def heading_difference(headings: FloatArray, heading_rad: float) -> FloatArray:
 
 
 class RoadWindow:
-    """The shrunk road around the ego, cached per road surface and per window cell."""
+    """The shrunk road around the ego, cached per road surface (and lanes kept off, by
+    identity) and per window cell."""
 
     def __init__(self, settings: PerceptionSettings) -> None:
         self.settings = settings
-        self._key: tuple[int, float, int] | None = None
+        self._sources: tuple[Region | None, Region | None] = (None, None)
+        self._half_width_m = math.nan
         self._shrunk: Region | None = None
         self._cells: dict[tuple[int, int], Region | None] = {}
 
     def region(
         self,
         drivable: Region,
-        half_width_m: float,
+        ego_half_width_m: float,
         centre: FloatArray,
         reach_m: float,
         keep_out: Region | None = None,
     ) -> Region | None:
-        """The road shrunk by ``half_width_m``, less ``keep_out`` grown by ``half_width_m
-        - road_margin_m + keep_out_margin_m``, within a window reaching at least ``reach_m``
-        from ``centre`` in every direction (prepared for fast queries)."""
-        key = (id(drivable), half_width_m, id(keep_out))
-        if self._key != key:
-            self._shrunk = drivable.buffer(-half_width_m, join_style="mitre")
+        """The road shrunk by ``ego_half_width_m + road_margin_m``, less ``keep_out`` grown by
+        ``ego_half_width_m + keep_out_margin_m``, within a window reaching at least
+        ``reach_m`` from ``centre`` in every direction (prepared for fast queries)."""
+        s = self.settings
+        same = self._sources[0] is drivable and self._sources[1] is keep_out
+        if not same or self._half_width_m != ego_half_width_m:
+            shrunk = drivable.buffer(-(ego_half_width_m + s.road_margin_m), join_style="mitre")
             if keep_out is not None:
-                s = self.settings
-                grow = half_width_m - s.road_margin_m + s.keep_out_margin_m
-                self._shrunk = self._shrunk.difference(keep_out.buffer(grow, join_style="mitre"))
-            self._key = key
+                grown = keep_out.buffer(ego_half_width_m + s.keep_out_margin_m, join_style="mitre")
+                shrunk = shrunk.difference(grown)
+            self._shrunk = shrunk
+            self._sources, self._half_width_m = (drivable, keep_out), ego_half_width_m
             self._cells = {}
         step = self.settings.region_cell_m
         cell = (int(centre[0] // step), int(centre[1] // step))
@@ -112,7 +116,7 @@ def perceive(
     index = np.flatnonzero(distance <= reach)
     nearby = scene.others.subset(index)
     seen = scene.others.subset(np.flatnonzero(distance <= settings.sensor_range_m))
-    half_width = 0.5 * float(ego.width[0]) + settings.road_margin_m
+    half_width = 0.5 * float(ego.width[0])
     return Percept(
         ego=ego,
         nearby=nearby,

@@ -4,8 +4,10 @@ keeping to one's own side of the road).
 A lane is one when it is not on the route, the map does not share it with a lane going the
 ego's way (a two-way road's passing lane is shared), and at a quarter, half and three
 quarters of its length it runs the other way (within ``AGAINST_ANGLE_DEG`` of opposite)
-beside a lane of the route, about a lane width off its centre line. Lanes that cross the route (an
-intersection's straight lanes) are not: the ego has to cross them. World frame, m, rad.
+beside a lane of the route (its centre line more than ``SHARED_LANE_M`` and at most a lane
+width plus ``BESIDE_SLACK_M`` off the route lane's), and at none of them on a route lane.
+Lanes that cross the route (an intersection's straight lanes) are not: the ego has to cross
+them. World frame, m, rad.
 """
 
 from __future__ import annotations
@@ -34,6 +36,17 @@ def route_lanes(network: Any, route: Sequence[str]) -> list[LaneIndex]:
     for a, b in itertools.pairwise(route):
         out += [(a, b, k) for k in range(len(network.graph.get(a, {}).get(b, [])))]
     return out
+
+
+def _on(network: Any, point: Any, route: list[LaneIndex]) -> bool:
+    """Whether ``point`` lies on the centre line of a lane of ``route`` (within
+    ``SHARED_LANE_M``)."""
+    for index in route:
+        lane = network.get_lane(index)
+        along, across = (float(c) for c in lane.local_coordinates(point))
+        if 0.0 <= along <= float(lane.length) and abs(across) <= SHARED_LANE_M:
+            return True
+    return False
 
 
 def _beside_against(network: Any, point: Any, heading: float, route: list[LaneIndex]) -> bool:
@@ -65,15 +78,13 @@ def _against(network: Any, route: tuple[str, ...]) -> tuple[LaneIndex, ...]:
                 if index in taken or shared_with_oncoming(network, index):
                     continue
                 length = float(lane.length)
-                if all(
-                    _beside_against(
-                        network,
-                        np.asarray(lane.position(s, 0.0), dtype=float),
-                        float(lane.heading_at(s)),
-                        on_route,
-                    )
+                samples = [
+                    (np.asarray(lane.position(s, 0.0), dtype=float), float(lane.heading_at(s)))
                     for s in (0.25 * length, 0.5 * length, 0.75 * length)
-                ):
+                ]
+                if any(_on(network, p, on_route) for p, _ in samples):
+                    continue  # it lies on the route's own lane: that lane is shared
+                if all(_beside_against(network, p, h, on_route) for p, h in samples):
                     out.append(index)
     return tuple(out)
 

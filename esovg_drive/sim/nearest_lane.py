@@ -29,8 +29,9 @@ class LaneBounds:
 
     - A straight lane: the distance to its centre segment (its lateral offset plus the
       overshoot past an end is at least that).
-    - A sine lane: the distance to its base segment less its amplitude, divided by the
-      largest stretch of its centre line per metre of the base, ``sqrt(1 + (a w)^2)``.
+    - A sine lane: the distance to its base segment less its amplitude (its offsets and
+      overshoot are measured along the base, and its centre line lies within the
+      amplitude of the base).
     - A circular lane: the distance to a disc holding its arc (along the arc, the overshoot
       is an arc length, at least the chord).
     - Any other lane: 0 (always scored).
@@ -50,7 +51,6 @@ class LaneBounds:
         self.a = np.full((n, 2), np.nan)
         self.b = np.full((n, 2), np.nan)
         self.shrink = np.zeros(n)
-        self.stretch = np.ones(n)
         self.disc_centre = np.full((n, 2), np.nan)
         self.disc_radius = np.zeros(n)
         for k, lane in enumerate(self.lanes):
@@ -59,7 +59,6 @@ class LaneBounds:
                 self.a[k], self.b[k] = lane.start, lane.end
                 if kind is SineLane:
                     self.shrink[k] = abs(float(lane.amplitude))
-                    self.stretch[k] = math.hypot(1.0, lane.amplitude * lane.pulsation)
             elif kind is CircularLane:
                 self.disc_centre[k], self.disc_radius[k] = _arc_disc(lane)
         self.segment = np.flatnonzero(~np.isnan(self.a[:, 0]))
@@ -71,7 +70,7 @@ class LaneBounds:
         s = self.segment
         if len(s):
             distance = _segment_distance(point, self.a[s], self.b[s])
-            bound[s] = np.maximum(distance - self.shrink[s], 0.0) / self.stretch[s]
+            bound[s] = np.maximum(distance - self.shrink[s], 0.0)
         d = self.disc
         if len(d):
             gap = np.hypot(*(self.disc_centre[d] - point).T) - self.disc_radius[d]
@@ -116,10 +115,16 @@ def _segment_distance(point: FloatArray, a: FloatArray, b: FloatArray) -> FloatA
     return np.hypot(*(ap - t[:, None] * ab).T)  # type: ignore[no-any-return]
 
 
-def closest_lane_index(network: Any, position: FloatArray, heading_rad: float) -> LaneIndex:
+def closest_lane_index(
+    network: Any, position: FloatArray, heading_rad: float | None
+) -> LaneIndex:
     """The lane of a pose: highway-env's ``network.get_closest_lane_index(position,
-    heading_rad)``, with each network's :class:`LaneBounds` made once."""
+    heading_rad)``, with each network's :class:`LaneBounds` made once. A heading of
+    ``None`` or a pose that is not finite is left to highway-env's own search."""
     from esovg_drive.sim.road import memo
 
+    point = np.asarray(position, dtype=float)
+    if heading_rad is None or not (np.isfinite(point).all() and math.isfinite(heading_rad)):
+        return network.get_closest_lane_index(position, heading_rad)  # type: ignore[no-any-return]
     bounds: LaneBounds = memo(network, ("lane_bounds",), lambda: LaneBounds(network))
-    return bounds.closest(np.asarray(position, dtype=float), float(heading_rad))
+    return bounds.closest(point, float(heading_rad))
