@@ -100,6 +100,8 @@ class RunSummary:
 
     @property
     def plan_p99_over_env_p50(self) -> float:
+        """The p99 of every step's planning time over the median ``env.step``, pooled over
+        the run's steps (``esovg-drive report`` gives the median of each episode's own)."""
         return self.plan_p99_ms / self.env_step_p50_ms if self.env_step_p50_ms else math.nan
 
     @property
@@ -113,8 +115,8 @@ class RunSummary:
         rate = 100.0 * self.crashed / ok if ok else math.nan
         lines = [
             "| episodes | failed | crashed | off-road | success | time to goal (s) "
-            "| mean speed (m/s) | lat. accel p99 (m/s²) | plan p50 / p99 (ms) "
-            "| env.step p50 (ms) | plan p99 / env p50 | steps without path |",
+            "| mean speed (m/s) | lat. accel p99 (m/s²) | plan p50 / p99, all steps (ms) "
+            "| env.step p50 (ms) | plan p99 / env p50, all steps | steps without path |",
             "|---|---|---|---|---|---|---|---|---|---|---|---|",
             f"| {self.episodes} | {self.failed} | {self.crashed} ({rate:.1f} %) | {self.offroad} "
             f"| {self.succeeded} ({100.0 * self.success_rate:.1f} %) "
