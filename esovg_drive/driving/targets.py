@@ -100,10 +100,9 @@ def charge(target: Target, settings: TargetSettings) -> float:
     (conservative when later ones are due farther on)."""
     shared = settings.oncoming_cost_m if target.oncoming else 0.0
     to_go = target.lanes_to_route
-    route = settings.route_lane_cost_m * to_go
-    if to_go and to_go * settings.route_change_m > target.route_room_m:
-        route += 2.0 * settings.horizon_m * to_go
-    return settings.lane_change_cost_m * abs(target.lane_offset) + shared + route
+    urgent = to_go * settings.route_change_m > target.route_room_m
+    extra = 2.0 * settings.horizon_m * to_go if urgent else 0.0
+    return least_charge(target, settings) + shared + extra
 
 
 def pull_back(
@@ -119,9 +118,9 @@ def pull_back(
     the region or inside an obstacle, nor a lane shared with oncoming traffic that one of
     the ``obstacles.oncoming`` polygons meets (made only for such a lane). In the ego's own
     lane a vehicle that is on the lane now (its ``present`` polygon meets it too) is a
-    leader to follow however close
-    (``min_free_m``); one that only comes into the lane (entering a roundabout, merging)
-    still needs ``min_horizon_m``, so that the ego brakes for it in time.
+    leader to follow however close (``min_free_m``); one that only comes into the lane
+    (entering a roundabout, merging) still needs ``min_horizon_m``, so that the ego brakes
+    for it in time.
     """
     far, ahead = candidate.far, candidate.ahead
     planes, present = obstacles.planes, obstacles.present
