@@ -150,9 +150,11 @@ class FakeWorld:
         shared: frozenset[int] = frozenset(),
         exit_lane: tuple[int, float] | None = None,
         keep_out: Polygon | None = None,
+        junction: Polygon | None = None,
     ) -> None:
         self.state = VehicleState(*ego)
         self.keep_out = keep_out  # the map's lanes to keep off
+        self.junction = junction  # the map's lanes crossing or joining the route
         self.shared = shared  # lanes shared with oncoming traffic
         self.exit_lane = exit_lane  # the route leaves by this lane at this x
         self.others = others if isinstance(others, Boxes) else boxes(list(others))
@@ -186,6 +188,7 @@ class FakeWorld:
             route=("a", "b"),
             time_s=self.time_s,
             keep_out=self.keep_out,
+            junction=self.junction,
         )
 
     def targets(self, distance_m: float, lane_offsets: tuple[int, ...]) -> list[Target]:

@@ -20,7 +20,15 @@ from esovg_drive.driving.perception import Percept, RoadWindow, perceive
 from esovg_drive.driving.planning import PlanChoice, Start, choose_path, start_point
 from esovg_drive.driving.prediction import Obstacles, footprints
 from esovg_drive.driving.settings import AgentSettings
-from esovg_drive.driving.speed import acceleration, desired_speed, leader, nearer, yield_point
+from esovg_drive.driving.speed import (
+    acceleration,
+    box_clear,
+    desired_speed,
+    junction_span,
+    leader,
+    nearer,
+    yield_point,
+)
 from esovg_drive.driving.targets import keep_lane_path
 from esovg_drive.driving.tracking import hold_lateral, pursuit_params, steer
 from esovg_drive.driving.world import ControlLimits, World
@@ -64,7 +72,8 @@ class StepReport:
     """Where the plan started (the ego's centre, or just outside what covers it)."""
     slowed_for: str = ""
     """What the speed stage kept its gap to: ``leader`` (the first obstacle on the path),
-    ``yield`` (where the ego stops for traffic), or empty (nothing in the way)."""
+    ``yield`` (where the ego stops for traffic), ``junction`` (the stop line, while the leader
+    would leave the ego standing in the junction), or empty (nothing in the way)."""
     gap_m: float = math.inf
     """The gap along the path to it (m)."""
     desired_speed_mps: float = math.nan
@@ -179,9 +188,11 @@ class PlanningAgent:
         extend = s.perception.window_margin_m
         ahead = leader(path, obstacles, percept.nearby, speed, extend)
         stop = yield_point(world, percept, path, margin, s.speed, s.prediction)
-        blocking = nearer(ahead, stop)
+        box = box_clear(junction_span(path, percept, s.speed), ahead, speed, s.speed)
+        blocking = nearer(nearer(ahead, box), stop)
         accel = acceleration(speed, blocking, desired, s.speed, choice.best is not None)
         kind = "" if math.isinf(blocking.gap_m) else ("leader" if blocking is ahead else "yield")
+        kind = "junction" if blocking is box and kind else kind
         return path, command, _Speed(kind, blocking.gap_m, desired, accel)
 
 

@@ -40,6 +40,8 @@ class Percept:
     reach_m: float
     seen: Boxes | None = None
     """Every other vehicle and object within ``sensor_range_m`` (``None``: as ``nearby``)."""
+    junction: Region | None = None
+    """The surface of the lanes that cross or join the ego's route (the map's), if any."""
 
     @property
     def in_range(self) -> Boxes:
@@ -125,4 +127,5 @@ def perceive(
         region=window.region(scene.drivable, half_width, centre, reach, scene.keep_out),
         reach_m=reach,
         seen=seen,
+        junction=scene.junction,
     )

@@ -332,6 +332,18 @@ class SpeedSettings(_Checked):
         "(0, inf)",
         "Where the conflict zone of crossing traffic begins along the path is found to this.",
     )
+    junction_clearance_m: float = _num(
+        0.5,
+        "[0, inf)",
+        "The ego's centre within half its width plus this of the lanes that cross or join its "
+        "route is in a junction; it gives way to crossing traffic before that (a stop line).",
+    )
+    junction_horizon_s: float = _num(
+        8.0,
+        "(0, inf)",
+        "Ahead of a junction, crossing traffic is forecast until the ego would be through it,"
+        " but at most this long (the lane forecasts' own reach when that is longer).",
+    )
     beside_min_offset_m: float = _num(
         2.0,
         "[0, inf)",

@@ -10,8 +10,10 @@ from __future__ import annotations
 
 import math
 from dataclasses import dataclass
+from typing import NamedTuple
 
 import numpy as np
+import shapely
 from numpy.typing import NDArray
 
 from esovg_drive.control import SpeedParams, curve_speed_limit, idm_acceleration
@@ -161,15 +163,23 @@ def yield_point(
     ``yield_min_speed_mps``; the others along every branch of their lanes
     (:func:`~esovg_drive.driving.prediction.along_lanes`); both boxes grow by ``margin_m``.
     For crossing traffic that the ego would meet within ``yield_time_gap_s`` (its box where
-    the other's is, that long before or after), the stop is before the conflict zone
-    (:func:`_zone_stop`); a moving ego that can no longer stop before it goes on. For a
-    vehicle beside, the stop is where the two would meet: braking lets it by."""
+    the other's is, that long before or after), the stop is at the junction's stop line
+    (:func:`junction_span`; placed ``min_gap_m`` past it, so that IDM's standstill gap
+    stops the ego at the line itself), else (inside the junction already, or too fast to stop there)
+    before the conflict zone (:func:`_zone_edge`); a moving ego that can stop at neither
+    goes on. Ahead of a junction the forecasts reach until the ego would be through it (at
+    most ``junction_horizon_s``): it goes in only when it can go through. For a vehicle
+    beside, the stop is where the two would meet: braking lets it by."""
     speed = float(percept.ego.speed[0])
     chosen, beside = _to_yield_to(percept, settings)
     if len(chosen) == 0 or len(path) < 2:
         return Blocking()
+    span = junction_span(path, percept, settings)
+    assumed = max(speed, settings.yield_min_speed_mps)
     times = forecast_times(prediction)
-    arc = max(speed, settings.yield_min_speed_mps) * times
+    if span is not None:  # ahead of the junction: forecast until the ego is through it
+        times = _until(times, span.exit_m / assumed, settings.junction_horizon_s)
+    arc = assumed * times
     ego_pose = _ego_along(path, arc)
     if ego_pose is None:
         return Blocking()
@@ -185,11 +195,25 @@ def yield_point(
     crossing = np.flatnonzero(meets & ~beside[owner])
     if len(crossing):
         ways = (poses[crossing], other_size[owner[crossing]])
-        gap = _zone_stop(path, arc, ego_size, ways, speed, margin_m, settings)
+        here = _zone_edge(path, arc, ego_size, ways, settings)
+        stops = (here,) if span is None or span.line_m >= here else (span.line_m, here)
+        gap = _first_stoppable(stops, speed, margin_m, settings)
+        if span is not None and gap == span.line_m:
+            gap += settings.min_gap_m  # IDM's standstill gap: the ego stops at the line
     rows = overlap[beside[owner]]
     if rows.any():
         gap = min(gap, _last_clear(arc, rows.any(axis=0)))
     return Blocking() if math.isinf(gap) else Blocking(gap, max(speed, 0.0))
+
+
+def _until(times_s: FloatArray, end_s: float, cap_s: float) -> FloatArray:
+    """``times_s`` (evenly spaced from one step) continued at the same step to ``end_s``,
+    at most to ``cap_s``; as they are when they reach that far already."""
+    step = float(times_s[0])
+    end = min(end_s, cap_s)
+    if end <= float(times_s[-1]):
+        return times_s
+    return np.arange(1, math.ceil(end / step - 1e-9) + 1) * step
 
 
 def _meets_within(
@@ -226,19 +250,16 @@ def _in_zone(
     ).any(axis=(0, 2))  # fmt: skip
 
 
-def _zone_stop(
+def _zone_edge(
     path: FloatArray,
     arc_m: FloatArray,
     ego_size: FloatArray,
     ways: tuple[FloatArray, FloatArray],
-    speed_mps: float,
-    margin_m: float,
     settings: SpeedSettings,
 ) -> float:
-    """Where to stop before the conflict zone of crossing traffic the ego would meet: the
-    last point of the path (to ``zone_step_m``) whose box meets no vehicle's way at any
-    instant. ``inf`` (go on) for a moving ego that cannot stop within half of ``margin_m``
-    past it at its hardest braking (both boxes are grown by the margin: half of it is kept)."""
+    """Where the conflict zone of crossing traffic the ego would meet begins: the last
+    point of the path (to ``zone_step_m``) whose box meets no vehicle's way at any instant
+    (``inf`` when none does)."""
     zone = _in_zone(path, arc_m, ego_size, ways)
     if not zone.any():
         return math.inf
@@ -247,10 +268,77 @@ def _zone_stop(
     steps = max(2, math.ceil((float(arc_m[first]) - lo) / settings.zone_step_m) + 1)
     fine = np.linspace(lo, float(arc_m[first]), steps)
     here = _last_clear(fine, _in_zone(path, fine, ego_size, ways))
-    here = lo if math.isinf(here) else here
+    return lo if math.isinf(here) else here
+
+
+class JunctionSpan(NamedTuple):
+    """Where the ego meets the junction along its path (m along it, for its centre)."""
+
+    line_m: float
+    """Its stop line: half a length before the first point that comes near the junction."""
+    exit_m: float
+    """Where its rear has left the junction again: half a length past the last such point
+    of the first stretch that comes near (the path's end, extended, if that is near)."""
+
+
+def junction_span(
+    path: FloatArray, percept: Percept, settings: SpeedSettings
+) -> JunctionSpan | None:
+    """The junction (:attr:`Percept.junction`, the lanes crossing or joining the ego's
+    route) along ``path``, to ``zone_step_m``: near means within half the ego's width plus
+    ``junction_clearance_m`` of it. ``None`` when there is no junction, the path does not
+    come near it, or the ego's centre is near already (it is in the junction: no line is
+    left to stop at)."""
+    junction = percept.junction
+    if junction is None:
+        return None
+    _, _, length = proper_segments(path)
+    total = float(length.sum())
+    if total <= 0.0:
+        return None
+    half_length = 0.5 * float(percept.ego.length[0])
+    arc = np.append(np.arange(0.0, total, settings.zone_step_m), total)
+    pose = _ego_along(path, arc)
+    assert pose is not None
+    clearance = 0.5 * float(percept.ego.width[0]) + settings.junction_clearance_m
+    near = shapely.dwithin(junction, shapely.points(pose[0]), clearance)
+    if near[0] or not near.any():
+        return None
+    first = int(np.argmax(near))
+    after = np.flatnonzero(~near[first:])
+    last = float(arc[first + after[0]]) if len(after) else total
+    return JunctionSpan(max(float(arc[first - 1]) - half_length, 0.0), last + half_length)
+
+
+def box_clear(
+    span: JunctionSpan | None, ahead: Blocking, speed_mps: float, settings: SpeedSettings
+) -> Blocking:
+    """The stop line (as a standing obstacle ``min_gap_m`` past it) when the leader
+    ``ahead`` goes slower than ``yield_min_speed_mps`` where the ego, following it, would
+    come to stand in the junction (less than its exit plus ``min_gap_m`` ahead): the ego
+    does not enter a junction it cannot get through. Nothing when the ego is in the
+    junction already or can no longer stop at the line (see :func:`_first_stoppable`)."""
+    if span is None or ahead.gap_m >= span.exit_m + settings.min_gap_m:
+        return Blocking()
+    if speed_mps - ahead.closing_mps >= settings.yield_min_speed_mps:
+        return Blocking()  # it goes through at least as fast as a waiting ego would
+    line = _first_stoppable((span.line_m,), speed_mps, 0.0, settings)
+    return Blocking() if math.isinf(line) else Blocking(line + settings.min_gap_m, speed_mps)
+
+
+def _first_stoppable(
+    stops_m: tuple[float, ...], speed_mps: float, margin_m: float, settings: SpeedSettings
+) -> float:
+    """The first of ``stops_m`` (distances along the path) that the ego can still stop at:
+    a standing ego at any, a moving one within half of ``margin_m`` past it at its hardest
+    braking (both boxes are grown by the margin: half of it is kept); ``inf`` (go on) when
+    none is left."""
     stopping = max(speed_mps, 0.0) ** 2 / (2.0 * settings.max_decel_mps2)
-    if speed_mps <= settings.moving_speed_mps or here + 0.5 * margin_m >= stopping:
-        return here
+    for stop in stops_m:
+        if math.isinf(stop):
+            continue
+        if speed_mps <= settings.moving_speed_mps or stop + 0.5 * margin_m >= stopping:
+            return stop
     return math.inf
 
 

@@ -29,7 +29,9 @@ class PlanningScene:
     ``others`` holds every other vehicle and static object (speed 0) as boxes;
     ``drivable`` is the whole road surface (not shrunk); ``ego_lane`` is the ego's lane
     along its route and ``route`` the node list it follows; ``keep_out`` the surface of the
-    lanes the map says the ego keeps off (running against its route beside it), if any.
+    lanes the map says the ego keeps off (running against its route beside it), if any;
+    ``junction`` the surface of the lanes that cross or join its route (where others come
+    across or into its way), if any.
     """
 
     ego: Boxes
@@ -39,6 +41,7 @@ class PlanningScene:
     route: tuple[str, ...]
     time_s: float
     keep_out: Polygon | MultiPolygon | None = None
+    junction: Polygon | MultiPolygon | None = None
 
 
 @dataclass(frozen=True)

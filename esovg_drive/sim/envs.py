@@ -76,6 +76,7 @@ from shapely.geometry import MultiPolygon, Polygon
 
 from esovg_drive.cspace import Boxes
 from esovg_drive.driving.world import ControlLimits, PlanningScene
+from esovg_drive.sim.junctions import junction_area
 from esovg_drive.sim.keep_out import keep_out_area
 from esovg_drive.sim.passing import PassCounter
 from esovg_drive.sim.road import (
@@ -236,6 +237,7 @@ class _ReplanningMixin:
             route=tuple(self.config["route"]),
             time_s=float(self.time),
             keep_out=keep_out_area(self.road.network, self.config["route"]),
+            junction=junction_area(self.road.network, self.config["route"]),
         )
 
     def lane_branches(

@@ -38,7 +38,7 @@ def route_lanes(network: Any, route: Sequence[str]) -> list[LaneIndex]:
     return out
 
 
-def _on(network: Any, point: Any, route: list[LaneIndex]) -> bool:
+def lies_on(network: Any, point: Any, route: list[LaneIndex]) -> bool:
     """Whether ``point`` lies on the centre line of a lane of ``route`` (within
     ``SHARED_LANE_M``)."""
     for index in route:
@@ -82,7 +82,7 @@ def _against(network: Any, route: tuple[str, ...]) -> tuple[LaneIndex, ...]:
                     (np.asarray(lane.position(s, 0.0), dtype=float), float(lane.heading_at(s)))
                     for s in (0.25 * length, 0.5 * length, 0.75 * length)
                 ]
-                if any(_on(network, p, on_route) for p, _ in samples):
+                if any(lies_on(network, p, on_route) for p, _ in samples):
                     continue  # it lies on the route's own lane: that lane is shared
                 if all(_beside_against(network, p, h, on_route) for p, h in samples):
                     out.append(index)

@@ -1,0 +1,271 @@
+"""The junction's stop line: where the ego gives way to crossing traffic.
+
+The speed stage (fake world, no highway-env) and the map's junction surface on every
+highway-env road (the lanes crossing or joining the route).
+"""
+
+from __future__ import annotations
+
+import math
+
+import gymnasium as gym
+import numpy as np
+import pytest
+from shapely.geometry import LineString, Point, box
+from test_driving import (
+    CAR,
+    CROSSING,
+    STRAIGHT,
+    FakeWorld,
+    _expected_zone_start,
+    _yield,
+    percept_of,
+)
+
+import esovg_drive  # noqa: F401  (registers the envs)
+from esovg_drive.driving.perception import Percept
+from esovg_drive.driving.settings import SpeedSettings
+from esovg_drive.driving.speed import Blocking, JunctionSpan, box_clear, junction_span
+from esovg_drive.sim.junctions import junction_area, lanes_crossing_route
+from esovg_drive.sim.keep_out import lanes_against_route, route_lanes
+
+HALF_LENGTH_M, HALF_WIDTH_M = 2.5, 1.0  # the fake world's ego
+#: The crossing way's surface (4 m wide about x = 15): the junction of the fake road.
+JUNCTION = box(13.0, -60.0, 17.0, 60.0)
+CAR_SOUTH = (15.0, -22.0, math.pi / 2, *CAR, 8.0)  # meets the standing ego on the crossing
+
+
+def _car_at(t: float) -> tuple[float, float, float]:
+    return (15.0, -22.0 + 8.0 * t, math.pi / 2)
+
+
+def _expected_line(path: np.ndarray, clearance_m: float, step_m: float = 0.001) -> float:
+    """Half a length before the first arc (to ``step_m``) at which the centre on ``path``
+    comes within half the width plus ``clearance_m`` of :data:`JUNCTION` (shapely's
+    distance), at least 0."""
+    line = LineString(path)
+    for arc in np.arange(0.0, line.length, step_m):
+        if line.interpolate(arc).distance(JUNCTION) <= HALF_WIDTH_M + clearance_m:
+            return max(float(arc) - step_m - HALF_LENGTH_M, 0.0)
+    return math.inf
+
+
+def test_a_standing_ego_gives_way_at_the_stop_line_not_at_the_zone() -> None:
+    world = FakeWorld(ego=(0.0, 0.0, 0.0, 0.0), others=[CAR_SOUTH], ways=(CROSSING,))
+    zone = _expected_zone_start(STRAIGHT, _car_at, CAR, 0.6)
+    assert zone - 0.1 <= _yield(world, STRAIGHT).gap_m <= zone  # no junction: the zone
+    world.junction = JUNCTION
+    blocking = _yield(world, STRAIGHT)
+    settings = SpeedSettings()
+    expected = _expected_line(STRAIGHT, settings.junction_clearance_m)
+    assert expected < zone - 1.0  # the line comes well before the others' way
+    # A standing obstacle IDM's standstill gap past the line: the ego stops at the line.
+    gap = blocking.gap_m - settings.min_gap_m
+    assert expected - settings.zone_step_m - 1e-9 <= gap <= expected + 1e-3
+    assert blocking.closing_mps == 0.0
+    # The line moves with the clearance.
+    wider = _yield(world, STRAIGHT, SpeedSettings(junction_clearance_m=2.0))
+    assert wider.gap_m == pytest.approx(blocking.gap_m - 1.5, abs=0.11)
+
+
+def test_the_line_alone_stops_nobody() -> None:
+    # With no traffic to give way to, the junction is driven through.
+    world = FakeWorld(ego=(0.0, 0.0, 0.0, 0.0), junction=JUNCTION)
+    assert _yield(world, STRAIGHT) == Blocking()
+    # A car that has passed is not given way to either.
+    passed = (15.0, 8.0, math.pi / 2, *CAR, 8.0)
+    world = FakeWorld(
+        ego=(0.0, 0.0, 0.0, 0.0), others=[passed], ways=(CROSSING,), junction=JUNCTION
+    )
+    assert _yield(world, STRAIGHT) == Blocking()
+
+
+def test_inside_the_junction_the_stop_is_the_zone_again() -> None:
+    # The ego's centre already within half its width plus the clearance of the junction:
+    # no line is left, it stops before the others' way as without one.
+    x0 = 11.8
+    path = np.array([[x0, 0.0], [x0 + 60.0, 0.0]])
+    y0 = -22.0 + 8.0 * (x0 / 5.0)  # the same meeting, the ego x0 further on
+    car = (15.0, y0, math.pi / 2, *CAR, 8.0)
+    plain = FakeWorld(ego=(x0, 0.0, 0.0, 0.0), others=[car], ways=(CROSSING,))
+    with_line = FakeWorld(
+        ego=(x0, 0.0, 0.0, 0.0), others=[car], ways=(CROSSING,), junction=JUNCTION
+    )
+    assert math.isfinite(_yield(plain, path).gap_m)
+    assert _yield(with_line, path) == _yield(plain, path)
+
+
+def test_a_moving_ego_that_cannot_stop_at_the_line_stops_at_the_zone() -> None:
+    # At 8 m/s the ego needs 6.4 m to stop at 5 m/s^2: more than the line's 9 m less the
+    # 3.5 m it is placed on, but less than the zone's distance.
+    x0 = 3.5
+    path = np.array([[x0, 0.0], [x0 + 60.0, 0.0]])
+    y0 = -8.0 * (15.0 - x0) / 8.0  # on the crossing when the ego (at 8 m/s) is
+    car = (15.0, y0, math.pi / 2, *CAR, 8.0)
+    world = FakeWorld(ego=(x0, 0.0, 0.0, 8.0), others=[car], ways=(CROSSING,), junction=JUNCTION)
+    line = _expected_line(path, SpeedSettings().junction_clearance_m)
+    blocking = _yield(world, path)
+    assert line + 0.3 < 8.0**2 / (2 * SpeedSettings().max_decel_mps2)  # too late for the line
+    assert math.isfinite(blocking.gap_m)
+    assert blocking.gap_m > line + 0.5
+    plain = FakeWorld(ego=(x0, 0.0, 0.0, 8.0), others=[car], ways=(CROSSING,))
+    assert _yield(world, path) == _yield(plain, path)
+
+
+def _percept(world: FakeWorld) -> Percept:
+    return percept_of(world)
+
+
+@pytest.mark.parametrize("clearance", [0.0, 0.5, 3.0])
+@pytest.mark.parametrize("bend", [0.0, 2.0, -3.0])
+def test_the_line_is_half_a_length_before_the_first_near_point(clearance, bend) -> None:
+    path = np.array([[0.0, 0.0], [6.0, bend], [40.0, bend]])
+    world = FakeWorld(ego=(0.0, 0.0, 0.0, 0.0), junction=JUNCTION)
+    settings = SpeedSettings(junction_clearance_m=clearance, zone_step_m=0.01)
+    span = junction_span(path, _percept(world), settings)
+    expected = _expected_line(path, clearance)
+    assert span is not None
+    assert expected - 0.01 - 1e-9 <= span.line_m <= expected + 1e-3
+    # Through the 4 m wide junction the centre is near from 11.5 - c to 18.5 + c (less
+    # where the path runs slanted, more than the bend's few cm at most); the rear leaves
+    # half a length later.
+    beyond = 2 * (HALF_WIDTH_M + clearance) + 4.0
+    assert span.exit_m - span.line_m == pytest.approx(beyond + 2 * HALF_LENGTH_M, abs=0.05)
+
+
+def test_a_path_ending_in_the_junction_exits_at_its_end() -> None:
+    world = FakeWorld(ego=(0.0, 0.0, 0.0, 0.0), junction=JUNCTION)
+    span = junction_span(np.array([[0.0, 0.0], [15.0, 0.0]]), _percept(world), SpeedSettings())
+    assert span is not None
+    assert span.exit_m == 15.0 + HALF_LENGTH_M
+
+
+def test_no_span_without_a_junction_near_the_path_or_when_in_it() -> None:
+    settings = SpeedSettings()
+    assert junction_span(STRAIGHT, _percept(FakeWorld(ego=(0.0, 0.0, 0.0, 0.0))), settings) is None
+    world = FakeWorld(ego=(0.0, 0.0, 0.0, 0.0), junction=JUNCTION)
+    away = np.array([[0.0, 0.0], [0.0, 40.0]])  # along x = 0, 11.5 m short of its reach
+    assert junction_span(away, _percept(world), settings) is None
+    inside = FakeWorld(ego=(12.0, 0.0, 0.0, 0.0), junction=JUNCTION)
+    assert junction_span(np.array([[12.0, 0.0], [60.0, 0.0]]), _percept(inside), settings) is None
+    assert junction_span(np.array([[0.0, 0.0], [0.0, 0.0]]), _percept(world), settings) is None
+
+
+def test_ahead_of_a_junction_traffic_is_forecast_until_the_ego_is_through() -> None:
+    # The standing ego 10 m further back: at 5 m/s its box is on the crossing from about
+    # 4.2 to 5.8 s, beyond the lane forecasts' 3 s. A car that reaches the crossing at
+    # 4.6 s is not seen to meet it without the junction, but is with it: the ego waits at
+    # the line for it.
+    path = np.array([[-10.0, 0.0], [60.0, 0.0]])
+    car = (15.0, -8.0 * 4.6, math.pi / 2, *CAR, 8.0)
+    plain = FakeWorld(ego=(-10.0, 0.0, 0.0, 0.0), others=[car], ways=(CROSSING,))
+    assert _yield(plain, path) == Blocking()
+    world = FakeWorld(ego=(-10.0, 0.0, 0.0, 0.0), others=[car], ways=(CROSSING,), junction=JUNCTION)
+    blocking = _yield(world, path)
+    line = _expected_line(path, SpeedSettings().junction_clearance_m)
+    gap = blocking.gap_m - SpeedSettings().min_gap_m
+    assert line - 0.1 - 1e-9 <= gap <= line + 1e-3
+    # Forecasts held to the lane forecasts' own 3 s see nothing either.
+    short = SpeedSettings(junction_horizon_s=3.0)
+    assert _yield(world, path, short) == Blocking()
+
+
+SPAN = JunctionSpan(line_m=9.0, exit_m=21.0)
+
+
+def test_a_slow_leader_in_the_junction_holds_the_ego_at_the_line() -> None:
+    settings = SpeedSettings()
+    line = Blocking(9.0 + settings.min_gap_m, 0.0)
+    standing = Blocking(gap_m=15.0, closing_mps=0.0)  # a standing ego, a standing leader
+    assert box_clear(SPAN, standing, 0.0, settings) == line
+    # Room for the ego past the exit with IDM's standstill gap: it may follow.
+    room = 21.0 + settings.min_gap_m
+    assert box_clear(SPAN, Blocking(room, 0.0), 0.0, settings) == Blocking()
+    assert box_clear(SPAN, Blocking(room - 0.01, 0.0), 0.0, settings) == line
+    # A leader going on at least as fast as a waiting ego is assumed to: followed.
+    fast = settings.yield_min_speed_mps
+    assert box_clear(SPAN, Blocking(15.0, 3.0 - fast), 3.0, settings) == Blocking()
+    held = box_clear(SPAN, Blocking(15.0, 3.1 - fast), 3.0, settings)
+    assert held == Blocking(9.0 + settings.min_gap_m, 3.0)
+    # In the junction already, or too fast to stop at the line: no line.
+    assert box_clear(None, standing, 0.0, settings) == Blocking()
+    stopping = math.sqrt(2 * settings.max_decel_mps2 * 9.0)  # stops in exactly 9 m
+    assert box_clear(SPAN, Blocking(15.0, stopping), stopping, settings).gap_m == line.gap_m
+    assert box_clear(SPAN, Blocking(15.0, 10.0), stopping + 0.1, settings) == Blocking()
+
+
+# --- the map ----------------------------------------------------------------------------------
+
+ROADS = ("Intersection", "Roundabout", "Merge", "Exit", "Racetrack", "TwoWay", "UTurn")
+
+
+def _env(name: str, **config):
+    env = gym.make(f"esovg_drive/{name}-v0", config=config)
+    env.reset(seed=0)
+    return env.unwrapped
+
+
+@pytest.mark.parametrize("name", ROADS)
+def test_the_crossing_lanes_are_off_the_route_and_do_not_fork_from_it(name: str) -> None:
+    u = _env(name)
+    network, route = u.road.network, tuple(u.config["route"])
+    crossing = set(lanes_crossing_route(network, route))
+    on_route = set(route_lanes(network, route))
+    assert not crossing & on_route
+    assert not crossing & set(lanes_against_route(network, route))
+    assert not {a for a, _, _ in crossing} & {a for a, _, _ in on_route}
+    area = junction_area(network, route)
+    assert (area is None) == (not crossing)
+
+
+@pytest.mark.parametrize("name", ("Exit", "Racetrack", "TwoWay", "UTurn"))
+def test_roads_without_a_junction_have_none(name: str) -> None:
+    u = _env(name)
+    assert junction_area(u.road.network, u.config["route"]) is None
+
+
+def test_no_route_no_junction() -> None:
+    u = _env("Highway")
+    assert junction_area(u.road.network, ()) is None
+
+
+def _clear(area, lane, s: float) -> float:
+    """The distance from the point ``s`` along ``lane``'s centre to ``area``."""
+    return float(Point(lane.position(s, 0.0)).distance(area))
+
+
+@pytest.mark.parametrize(
+    "route",
+    [["o0", "ir0", "il1", "o1"], ["o0", "ir0", "il2", "o2"], ["o0", "ir0", "il3", "o3"]],
+)
+def test_the_intersection_approach_is_clear_and_the_turn_crosses(route: list[str]) -> None:
+    # The approach lane can be waited on up to a few metres before its end; inside the
+    # junction every turn comes onto lanes of others (the left and straight turns cross
+    # them, the right turn joins the crossing road's straight lane).
+    u = _env("Intersection", route=route)
+    network = u.road.network
+    area = junction_area(network, route)
+    assert area is not None
+    approach = network.get_lane(("o0", "ir0", 0))
+    clearance = HALF_WIDTH_M + SpeedSettings().junction_clearance_m
+    for s in np.arange(0.0, float(approach.length) - 6.0, 2.0):
+        assert _clear(area, approach, float(s)) > clearance, s
+    turn = network.get_lane(("ir0", route[2], 0))
+    assert min(_clear(area, turn, float(s)) for s in np.linspace(0, turn.length, 20)) == 0.0
+
+
+def test_the_roundabout_entry_is_clear_until_the_ring() -> None:
+    u = _env("Roundabout")
+    network, route = u.road.network, u.config["route"]
+    area = junction_area(network, route)
+    assert area is not None
+    clearance = HALF_WIDTH_M + SpeedSettings().junction_clearance_m
+    entry = network.get_lane((route[0], route[1], 0))  # the straight approach
+    for s in np.arange(0.0, float(entry.length), 2.0):
+        assert _clear(area, entry, float(s)) > clearance, s
+    # Where the entry meets the ring, the ring lane coming round (not on the route) is
+    # there (within a few cm: highway-env's roads do not meet exactly), so the stop line
+    # lies on the entry.
+    joining = network.get_lane((route[1], route[2], 0))
+    assert _clear(area, joining, float(joining.length)) < 0.1 < clearance
+    assert ("sx", "se", 0) in lanes_crossing_route(network, route)
