@@ -69,6 +69,7 @@ from esovg_drive.driving.speed import (
     acceleration,
     desired_speed,
     entered,
+    junction_span,
     leader,
     yield_point,
 )
@@ -1410,14 +1411,10 @@ def _expected_yield_gap(
 
 def _yield(world: FakeWorld, path, speed: SpeedSettings | None = None) -> Blocking:
     percept, _ = _pipeline(world)
-    return yield_point(
-        world,
-        percept,
-        np.asarray(path, dtype=float),
-        0.6,
-        speed or SpeedSettings(),
-        PredictionSettings(),
-    )
+    path = np.asarray(path, dtype=float)
+    settings = speed or SpeedSettings()
+    span = junction_span(path, percept, settings)
+    return yield_point(world, percept, path, 0.6, settings, PredictionSettings(), span)
 
 
 CROSSING = Way(((15.0, -60.0), (15.0, 60.0)))

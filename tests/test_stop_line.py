@@ -11,6 +11,10 @@ import math
 import gymnasium as gym
 import numpy as np
 import pytest
+import shapely
+import shapely.affinity
+from hypothesis import example, given, settings
+from hypothesis import strategies as st
 from shapely.geometry import LineString, Point, box
 from test_driving import (
     CAR,
@@ -25,7 +29,13 @@ from test_driving import (
 import esovg_drive  # noqa: F401  (registers the envs)
 from esovg_drive.driving.perception import Percept
 from esovg_drive.driving.settings import SpeedSettings
-from esovg_drive.driving.speed import Blocking, JunctionSpan, box_clear, junction_span
+from esovg_drive.driving.speed import (
+    Blocking,
+    JunctionSpan,
+    _near_junction,
+    box_clear,
+    junction_span,
+)
 from esovg_drive.sim.junctions import junction_area, lanes_crossing_route
 from esovg_drive.sim.keep_out import lanes_against_route, route_lanes
 
@@ -168,6 +178,28 @@ def test_ahead_of_a_junction_traffic_is_forecast_until_the_ego_is_through() -> N
     # Forecasts held to the lane forecasts' own 3 s see nothing either.
     short = SpeedSettings(junction_horizon_s=3.0)
     assert _yield(world, path, short) == Blocking()
+
+
+@settings(max_examples=300, deadline=None)
+@given(
+    x=st.floats(-10.0, 40.0),
+    y=st.floats(-80.0, 80.0),
+    clearance=st.floats(0.0, 3.0),
+    turn=st.floats(0.0, math.pi),
+)
+@example(x=13.0, y=0.0, clearance=7.7e-222, turn=0.0)  # GEOS's buffer by that is empty
+@example(x=13.0 - 1e-9, y=0.0, clearance=2e-9, turn=0.0)
+def test_near_is_within_the_clearance_to_its_round_corners(x, y, clearance, turn) -> None:
+    # The grown surface holds what lies within the clearance (to 0.2 % of it at corners),
+    # down to clearances GEOS's buffer cannot grow by (then distances are measured).
+    area = shapely.affinity.rotate(JUNCTION, turn, origin=(15.0, 0.0), use_radians=True)
+    point = Point(x, y)
+    near = bool(_near_junction(area, np.array([[x, y]]), clearance)[0])
+    distance = area.distance(point)
+    if distance <= clearance * (1 - 0.002):
+        assert near
+    if distance > clearance:
+        assert not near
 
 
 SPAN = JunctionSpan(line_m=9.0, exit_m=21.0)

@@ -187,8 +187,9 @@ class PlanningAgent:
         desired = min(desired, max(curve_mps, s.speed.min_curve_speed_mps))
         extend = s.perception.window_margin_m
         ahead = leader(path, obstacles, percept.nearby, speed, extend)
-        stop = yield_point(world, percept, path, margin, s.speed, s.prediction)
-        box = box_clear(junction_span(path, percept, s.speed), ahead, speed, s.speed)
+        span = junction_span(path, percept, s.speed)
+        stop = yield_point(world, percept, path, margin, s.speed, s.prediction, span)
+        box = box_clear(span, ahead, speed, s.speed)
         blocking = nearer(nearer(ahead, box), stop)
         accel = acceleration(speed, blocking, desired, s.speed, choice.best is not None)
         kind = "" if math.isinf(blocking.gap_m) else ("leader" if blocking is ahead else "yield")

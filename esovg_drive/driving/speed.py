@@ -19,7 +19,7 @@ from numpy.typing import NDArray
 from esovg_drive.control import SpeedParams, curve_speed_limit, idm_acceleration
 from esovg_drive.convex import HalfPlanes, contains, deepest, first_contact
 from esovg_drive.cspace import Boxes, boxes_overlap, polygons_from_vertices
-from esovg_drive.driving.perception import Percept
+from esovg_drive.driving.perception import Percept, Region
 from esovg_drive.driving.prediction import Obstacles, along_lanes, forecast_times
 from esovg_drive.driving.settings import PredictionSettings, SpeedSettings
 from esovg_drive.driving.world import World
@@ -157,6 +157,7 @@ def yield_point(
     margin_m: float,
     settings: SpeedSettings,
     prediction: PredictionSettings,
+    span: JunctionSpan | None,
 ) -> Blocking:
     """Where the ego must stop for traffic to yield to (see :func:`_to_yield_to`), as a
     standing obstacle on ``path``. The ego goes along the path at its speed, but at least
@@ -164,7 +165,7 @@ def yield_point(
     (:func:`~esovg_drive.driving.prediction.along_lanes`); both boxes grow by ``margin_m``.
     For crossing traffic that the ego would meet within ``yield_time_gap_s`` (its box where
     the other's is, that long before or after), the stop is at the junction's stop line
-    (:func:`junction_span`; placed ``min_gap_m`` past it, so that IDM's standstill gap
+    (``span``, :func:`junction_span`; placed ``min_gap_m`` past it, so that IDM's standstill gap
     stops the ego at the line itself), else (inside the junction already, or too fast to stop there)
     before the conflict zone (:func:`_zone_edge`); a moving ego that can stop at neither
     goes on. Ahead of a junction the forecasts reach until the ego would be through it (at
@@ -174,7 +175,6 @@ def yield_point(
     chosen, beside = _to_yield_to(percept, settings)
     if len(chosen) == 0 or len(path) < 2:
         return Blocking()
-    span = junction_span(path, percept, settings)
     assumed = max(speed, settings.yield_min_speed_mps)
     times = forecast_times(prediction)
     if span is not None:  # ahead of the junction: forecast until the ego is through it
@@ -281,6 +281,46 @@ class JunctionSpan(NamedTuple):
     of the first stretch that comes near (the path's end, extended, if that is near)."""
 
 
+#: Junction surfaces grown by a clearance: ``(id, clearance) -> (surface, grown)`` (the
+#: surface is kept, so that a new one never takes an old one's id while cached).
+_GROWN: dict[tuple[int, float], tuple[Region, Region | None]] = {}
+
+
+def _grown(junction: Region, clearance_m: float) -> Region | None:
+    """``junction`` grown by ``clearance_m`` (round joins: within 0.2 % of the clearance of
+    the exact distance at its corners, exact along its edges), prepared; cached by
+    identity. ``None`` where GEOS's buffer gives nothing (a clearance too small for it, some
+    1e-13 m and less): :func:`_near_junction` measures distances then."""
+    key = (id(junction), clearance_m)
+    cached = _GROWN.get(key)
+    if cached is None or cached[0] is not junction:
+        if len(_GROWN) > 8:
+            _GROWN.clear()
+        grown = junction.buffer(clearance_m, quad_segs=16)
+        if grown.is_empty or not grown.contains(junction):
+            grown = None
+        else:
+            shapely.prepare(grown)
+        cached = _GROWN[key] = (junction, grown)
+    return cached[1]
+
+
+def _near_junction(junction: Region, points: FloatArray, clearance_m: float) -> NDArray[np.bool_]:
+    """Whether each of ``points`` (``(K, 2)``) lies within about ``clearance_m`` of
+    ``junction`` (:func:`_grown`; its exact distance where that has no grown surface)."""
+    grown = _grown(junction, clearance_m)
+    geoms = shapely.points(points)
+    if grown is None:
+        return shapely.dwithin(junction, geoms, clearance_m)  # type: ignore[no-any-return]
+    return shapely.intersects(grown, geoms)  # type: ignore[no-any-return]
+
+
+#: The junction along a path is scanned at this step (m), then found to ``zone_step_m``
+#: between the scanned points where nearness changes (a stretch shorter than this that
+#: only grazes the junction may be missed).
+JUNCTION_SCAN_M = 1.0
+
+
 def junction_span(
     path: FloatArray, percept: Percept, settings: SpeedSettings
 ) -> JunctionSpan | None:
@@ -296,18 +336,32 @@ def junction_span(
     total = float(length.sum())
     if total <= 0.0:
         return None
-    half_length = 0.5 * float(percept.ego.length[0])
-    arc = np.append(np.arange(0.0, total, settings.zone_step_m), total)
-    pose = _ego_along(path, arc)
-    assert pose is not None
     clearance = 0.5 * float(percept.ego.width[0]) + settings.junction_clearance_m
-    near = shapely.dwithin(junction, shapely.points(pose[0]), clearance)
-    if near[0] or not near.any():
+
+    def near(arc: FloatArray) -> NDArray[np.bool_]:
+        pose = _ego_along(path, arc)
+        assert pose is not None
+        return _near_junction(junction, pose[0], clearance)
+
+    def refined(lo: float, hi: float) -> tuple[FloatArray, NDArray[np.bool_]]:
+        fine = np.append(np.arange(lo, hi, settings.zone_step_m), hi)
+        return fine, near(fine)
+
+    scan = np.append(np.arange(0.0, total, JUNCTION_SCAN_M), total)
+    scanned = near(scan)
+    if scanned[0] or not scanned.any():
         return None
-    first = int(np.argmax(near))
-    after = np.flatnonzero(~near[first:])
-    last = float(arc[first + after[0]]) if len(after) else total
-    return JunctionSpan(max(float(arc[first - 1]) - half_length, 0.0), last + half_length)
+    k = int(np.argmax(scanned))
+    fine, hit = refined(float(scan[k - 1]), float(scan[k]))
+    first = float(fine[int(np.argmax(hit)) - 1])  # the last point not near
+    half_length = 0.5 * float(percept.ego.length[0])
+    after = np.flatnonzero(~scanned[k:])
+    if not len(after):
+        return JunctionSpan(max(first - half_length, 0.0), total + half_length)
+    j = k + int(after[0])
+    fine, hit = refined(float(scan[j - 1]), float(scan[j]))
+    last = float(fine[int(np.argmin(hit))])  # the first point not near again
+    return JunctionSpan(max(first - half_length, 0.0), last + half_length)
 
 
 def box_clear(
