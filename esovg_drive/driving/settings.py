@@ -342,7 +342,8 @@ class SpeedSettings(_Checked):
         8.0,
         "(0, inf)",
         "Ahead of a junction, crossing traffic is forecast until the ego would be through it,"
-        " but at most this long (the lane forecasts' own reach when that is longer).",
+        " but at most this long (the lane forecasts' own reach when that is longer; traffic"
+        " beside the ego keeps that reach).",
     )
     beside_min_offset_m: float = _num(
         2.0,

@@ -177,8 +177,10 @@ def yield_point(
         return Blocking()
     assumed = max(speed, settings.yield_min_speed_mps)
     times = forecast_times(prediction)
+    n_lane = len(times)  # the lane forecasts' own instants
     if span is not None:  # ahead of the junction: forecast until the ego is through it
-        times = _until(times, span.exit_m / assumed, settings.junction_horizon_s)
+        through = span.exit_m / assumed if assumed > 0 else math.inf
+        times = _until(times, through, settings.junction_horizon_s)
     arc = assumed * times
     ego_pose = _ego_along(path, arc)
     if ego_pose is None:
@@ -196,11 +198,12 @@ def yield_point(
     if len(crossing):
         ways = (poses[crossing], other_size[owner[crossing]])
         here = _zone_edge(path, arc, ego_size, ways, settings)
-        stops = (here,) if span is None or span.line_m >= here else (span.line_m, here)
-        gap = _first_stoppable(stops, speed, margin_m, settings)
-        if span is not None and gap == span.line_m:
+        at_line = span is not None and span.line_m < here
+        stops = (span.line_m, here) if span is not None and at_line else (here,)
+        k, gap = _first_stoppable(stops, speed, margin_m, settings)
+        if at_line and k == 0:
             gap += settings.min_gap_m  # IDM's standstill gap: the ego stops at the line
-    rows = overlap[beside[owner]]
+    rows = overlap[beside[owner]][:, :n_lane]  # beside: within the lane forecasts only
     if rows.any():
         gap = min(gap, _last_clear(arc, rows.any(axis=0)))
     return Blocking() if math.isinf(gap) else Blocking(gap, max(speed, 0.0))
@@ -327,14 +330,14 @@ def junction_span(
     """The junction (:attr:`Percept.junction`, the lanes crossing or joining the ego's
     route) along ``path``, to ``zone_step_m``: near means within half the ego's width plus
     ``junction_clearance_m`` of it. ``None`` when there is no junction, the path does not
-    come near it, or the ego's centre is near already (it is in the junction: no line is
-    left to stop at)."""
+    come near it, or its start (the ego's centre, in the agent's paths) is near already (the
+    ego is in the junction: no line is left to stop at)."""
     junction = percept.junction
     if junction is None:
         return None
     _, _, length = proper_segments(path)
     total = float(length.sum())
-    if total <= 0.0:
+    if not 0.0 < total < math.inf:  # no length, or a coordinate not finite
         return None
     clearance = 0.5 * float(percept.ego.width[0]) + settings.junction_clearance_m
 
@@ -376,24 +379,24 @@ def box_clear(
         return Blocking()
     if speed_mps - ahead.closing_mps >= settings.yield_min_speed_mps:
         return Blocking()  # it goes through at least as fast as a waiting ego would
-    line = _first_stoppable((span.line_m,), speed_mps, 0.0, settings)
+    _, line = _first_stoppable((span.line_m,), speed_mps, 0.0, settings)
     return Blocking() if math.isinf(line) else Blocking(line + settings.min_gap_m, speed_mps)
 
 
 def _first_stoppable(
     stops_m: tuple[float, ...], speed_mps: float, margin_m: float, settings: SpeedSettings
-) -> float:
-    """The first of ``stops_m`` (distances along the path) that the ego can still stop at:
-    a standing ego at any, a moving one within half of ``margin_m`` past it at its hardest
-    braking (both boxes are grown by the margin: half of it is kept); ``inf`` (go on) when
-    none is left."""
+) -> tuple[int, float]:
+    """The first of ``stops_m`` (distances along the path) that the ego can still stop at,
+    and its index: a standing ego at any, a moving one within half of ``margin_m`` past it
+    at its hardest braking (both boxes are grown by the margin: half of it is kept);
+    ``(-1, inf)`` (go on) when none is left."""
     stopping = max(speed_mps, 0.0) ** 2 / (2.0 * settings.max_decel_mps2)
-    for stop in stops_m:
+    for k, stop in enumerate(stops_m):
         if math.isinf(stop):
             continue
         if speed_mps <= settings.moving_speed_mps or stop + 0.5 * margin_m >= stopping:
-            return stop
-    return math.inf
+            return k, stop
+    return -1, math.inf
 
 
 def _last_clear(arc: FloatArray, hit: NDArray[np.bool_]) -> float:

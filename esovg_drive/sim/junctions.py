@@ -3,7 +3,8 @@
 A lane crosses or joins the route when it is not on the route, does not leave it from a
 node the route passes (a fork's other branch carries traffic the ego is with, not across
 it), is not kept off (running against the route beside it: :mod:`.keep_out`), and does not
-lie on a route lane's centre line (a two-way road's passing lane). What is left is where
+lie on a route lane's centre line (a two-way road's passing lane: at a quarter, half and
+three quarters of its length). What is left is where
 other traffic comes across or into the ego's way: an intersection's other approaches and
 turns, a roundabout's ring before the ego's entry and its other entries. A driver who must
 give way stops before that surface (a stop line), not where the others' paths begin inside
@@ -40,8 +41,8 @@ def _crossing(network: Any, route: tuple[str, ...]) -> tuple[LaneIndex, ...]:
                 length = float(lane.length)
                 quarters = (np.asarray(lane.position(f * length, 0.0), dtype=float)
                             for f in (0.25, 0.5, 0.75))  # fmt: skip
-                if not any(lies_on(network, p, on_route) for p in quarters):
-                    out.append(index)
+                if not all(lies_on(network, p, on_route) for p in quarters):
+                    out.append(index)  # (one crossing the route lies on it at one point)
     return tuple(out)
 
 
@@ -49,7 +50,8 @@ def lanes_crossing_route(network: Any, route: Sequence[str]) -> tuple[LaneIndex,
     """The lanes that cross or join ``route`` (see the module docstring), once per route of
     a road network; none without a route."""
     nodes = tuple(route)
-    return memo(network, ("crossing", nodes), lambda: _crossing(network, nodes))  # type: ignore[no-any-return]
+    compute = lambda: _crossing(network, nodes)  # noqa: E731
+    return memo(network, ("crossing", nodes), compute)  # type: ignore[no-any-return]
 
 
 def junction_area(network: Any, route: Sequence[str]) -> Polygon | MultiPolygon | None:
