@@ -21,20 +21,22 @@ from test_driving import (
     CROSSING,
     STRAIGHT,
     FakeWorld,
+    Way,
     _expected_zone_start,
     _yield,
     percept_of,
 )
 
 import esovg_drive  # noqa: F401  (registers the envs)
-from esovg_drive.driving.perception import Percept
-from esovg_drive.driving.settings import SpeedSettings
+from esovg_drive.driving.settings import PredictionSettings, SpeedSettings
 from esovg_drive.driving.speed import (
     Blocking,
     JunctionSpan,
     _near_junction,
+    _until,
     box_clear,
     junction_span,
+    yield_point,
 )
 from esovg_drive.sim.junctions import junction_area, lanes_crossing_route
 from esovg_drive.sim.keep_out import lanes_against_route, route_lanes
@@ -122,8 +124,7 @@ def test_a_moving_ego_that_cannot_stop_at_the_line_stops_at_the_zone() -> None:
     assert _yield(world, path) == _yield(plain, path)
 
 
-def _percept(world: FakeWorld) -> Percept:
-    return percept_of(world)
+_percept = percept_of
 
 
 @pytest.mark.parametrize("clearance", [0.0, 0.5, 3.0])
@@ -141,6 +142,9 @@ def test_the_line_is_half_a_length_before_the_first_near_point(clearance, bend) 
     # half a length later.
     beyond = 2 * (HALF_WIDTH_M + clearance) + 4.0
     assert span.exit_m - span.line_m == pytest.approx(beyond + 2 * HALF_LENGTH_M, abs=0.05)
+    if bend == 0.0:  # straight through: both ends to the 0.01 m step
+        exit_expected = 17.0 + HALF_WIDTH_M + clearance + HALF_LENGTH_M
+        assert exit_expected <= span.exit_m <= exit_expected + 0.01 + 1e-9
 
 
 def test_a_path_ending_in_the_junction_exits_at_its_end() -> None:
@@ -200,6 +204,62 @@ def test_near_is_within_the_clearance_to_its_round_corners(x, y, clearance, turn
         assert near
     if distance > clearance:
         assert not near
+
+
+def test_the_line_beyond_the_zone_is_no_stop() -> None:
+    # A car whose way begins before the junction does: the stop is before its way, with
+    # no standstill gap added (that is for the line only).
+    early = box(30.0, -60.0, 34.0, 60.0)  # the junction lies past the crossing at x = 15
+    world = FakeWorld(
+        ego=(0.0, 0.0, 0.0, 0.0), others=[CAR_SOUTH], ways=(CROSSING,), junction=early
+    )
+    plain = FakeWorld(ego=(0.0, 0.0, 0.0, 0.0), others=[CAR_SOUTH], ways=(CROSSING,))
+    assert math.isfinite(_yield(plain, STRAIGHT).gap_m)
+    assert _yield(world, STRAIGHT) == _yield(plain, STRAIGHT)
+
+
+def test_a_car_beside_is_looked_at_over_the_lane_forecasts_only() -> None:
+    # A car 14 m behind in the next lane, at 7 m/s, that the ego cutting into that lane
+    # (at 5 m/s) would meet only after the lane forecasts' 3 s: not yielded to, with or
+    # without a junction ahead (whose crossing traffic is forecast for longer).
+    path = np.array([[0.0, 0.0], [20.0, 4.0], [80.0, 4.0]])
+    car = (-14.0, 4.0, 0.0, *CAR, 7.0)
+    junction = box(40.0, -60.0, 44.0, 60.0)
+    plain = FakeWorld(ego=(0.0, 0.0, 0.0, 0.0), others=[car])
+    with_junction = FakeWorld(ego=(0.0, 0.0, 0.0, 0.0), others=[car], junction=junction)
+    assert _yield(plain, path) == Blocking()
+    assert _yield(with_junction, path) == Blocking()
+    # Forecast that long, it would be met (the case this test is about).
+    percept = percept_of(with_junction)
+    longer = PredictionSettings(lane_horizon_s=8.0, lane_steps=32)
+    met = yield_point(with_junction, percept, path, 0.6, SpeedSettings(), longer, None)
+    assert math.isfinite(met.gap_m)
+
+
+def test_a_zero_least_speed_forecasts_to_the_cap_without_dividing_by_it() -> None:
+    world = FakeWorld(
+        ego=(0.0, 0.0, 0.0, 0.0), others=[CAR_SOUTH], ways=(CROSSING,), junction=JUNCTION
+    )
+    settings = SpeedSettings(yield_min_speed_mps=0.0)
+    # A standing ego assumed to stay: only a car coming at it is met; this one is not.
+    assert _yield(world, STRAIGHT, settings) == Blocking()
+    toward = (2.0, -30.0, math.pi / 2, *CAR, 8.0)  # drives into the standing ego
+    world = FakeWorld(
+        ego=(0.0, 0.0, 0.0, 0.0),
+        others=[toward],
+        ways=(Way(((2.0, -60.0), (2.0, 60.0))),),
+        junction=JUNCTION,
+    )
+    # Its way covers the ego where it stands, before the line: the stop is right here.
+    assert _yield(world, STRAIGHT, settings) == Blocking(0.0, 0.0)
+
+
+def test_the_forecasts_run_on_to_the_exit_at_most_to_the_cap() -> None:
+    times = np.arange(1, 13) * 0.25
+    assert np.array_equal(_until(times, 2.0, 8.0), times)  # within their own reach
+    assert np.array_equal(_until(times, 5.1, 8.0), np.arange(1, 22) * 0.25)
+    assert np.array_equal(_until(times, 20.0, 4.0), np.arange(1, 17) * 0.25)
+    assert np.array_equal(_until(times, math.inf, 2.0), times)  # a cap below their reach
 
 
 SPAN = JunctionSpan(line_m=9.0, exit_m=21.0)
@@ -284,6 +344,14 @@ def test_the_intersection_approach_is_clear_and_the_turn_crosses(route: list[str
         assert _clear(area, approach, float(s)) > clearance, s
     turn = network.get_lane(("ir0", route[2], 0))
     assert min(_clear(area, turn, float(s)) for s in np.linspace(0, turn.length, 20)) == 0.0
+
+
+def test_the_straight_route_crosses_the_lanes_that_cross_its_centre_line() -> None:
+    # Going straight over, the other side's left turn and the east road's left turn cross
+    # the ego's lane in the middle of the junction: a quarter point of theirs lies on it.
+    u = _env("Intersection", route=["o0", "ir0", "il2", "o2"])
+    crossing = lanes_crossing_route(u.road.network, u.config["route"])
+    assert {("ir2", "il3", 0), ("ir3", "il0", 0), ("ir1", "il2", 0)} <= set(crossing)
 
 
 def test_the_roundabout_entry_is_clear_until_the_ring() -> None:
