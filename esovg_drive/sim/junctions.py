@@ -17,12 +17,11 @@ from collections.abc import Sequence
 from typing import Any
 
 import numpy as np
-import shapely
 from shapely.geometry import MultiPolygon, Polygon
 
 from esovg_drive.driving.world import LaneIndex
 from esovg_drive.sim.keep_out import lanes_against_route, lies_on, route_lanes
-from esovg_drive.sim.road import lane_polygon, memo
+from esovg_drive.sim.road import lanes_surface, memo
 
 
 def _crossing(network: Any, route: tuple[str, ...]) -> tuple[LaneIndex, ...]:
@@ -58,13 +57,5 @@ def junction_area(network: Any, route: Sequence[str]) -> Polygon | MultiPolygon 
     """The surface of :func:`lanes_crossing_route` (their lane polygons' union), ``None``
     when there is none; prepared for fast queries."""
     nodes = tuple(route)
-
-    def compute() -> Polygon | MultiPolygon | None:
-        lanes = lanes_crossing_route(network, nodes)
-        if not lanes:
-            return None
-        area = shapely.union_all([lane_polygon(network.get_lane(i)) for i in lanes])
-        shapely.prepare(area)
-        return area  # type: ignore[no-any-return]
-
+    compute = lambda: lanes_surface(network, lanes_crossing_route(network, nodes))  # noqa: E731
     return memo(network, ("junction", nodes), compute)  # type: ignore[no-any-return]

@@ -18,11 +18,10 @@ from collections.abc import Sequence
 from typing import Any
 
 import numpy as np
-import shapely
 from shapely.geometry import MultiPolygon, Polygon
 
 from esovg_drive.driving.world import LaneIndex
-from esovg_drive.sim.road import SHARED_LANE_M, lane_polygon, memo, shared_with_oncoming
+from esovg_drive.sim.road import SHARED_LANE_M, lanes_surface, memo, shared_with_oncoming
 
 #: How far from opposite (degrees) a lane's heading may be to run against the route's lane.
 AGAINST_ANGLE_DEG = 15.0
@@ -100,13 +99,5 @@ def keep_out_area(network: Any, route: Sequence[str]) -> Polygon | MultiPolygon 
     """The surface of :func:`lanes_against_route` (their lane polygons' union), ``None``
     when there is none; prepared for fast queries."""
     nodes = tuple(route)
-
-    def compute() -> Polygon | MultiPolygon | None:
-        lanes = lanes_against_route(network, nodes)
-        if not lanes:
-            return None
-        area = shapely.union_all([lane_polygon(network.get_lane(i)) for i in lanes])
-        shapely.prepare(area)
-        return area  # type: ignore[no-any-return]
-
+    compute = lambda: lanes_surface(network, lanes_against_route(network, nodes))  # noqa: E731
     return memo(network, ("keep_out", nodes), compute)  # type: ignore[no-any-return]

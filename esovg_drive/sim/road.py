@@ -37,6 +37,15 @@ def lane_polygon(
     return Polygon(np.vstack([left, right[::-1]]))
 
 
+def lanes_surface(network: Any, lanes: Sequence[LaneIndex]) -> Polygon | MultiPolygon | None:
+    """The union of ``lanes``' polygons, prepared for fast queries; ``None`` for no lane."""
+    if not lanes:
+        return None
+    area = shapely.union_all([lane_polygon(network.get_lane(i)) for i in lanes])
+    shapely.prepare(area)
+    return area  # type: ignore[no-any-return]
+
+
 def _lane_borders(
     lane: Any, s_from: float, s_to: float, step_m: float
 ) -> tuple[FloatArray, FloatArray]:
