@@ -2,8 +2,8 @@
 
 What the path meets is the *leader* (the first present obstacle on the path, extended along
 its last segment) or the first point where the ego would meet traffic to *yield* to (crossing
-its way, or beside it in another lane, both forecast along their lanes). World frame, m,
-m/s, m/s^2.
+its way, or beside it in another lane, both forecast along their lanes), which ahead of a
+junction is its stop line. World frame, m, m/s, m/s^2.
 """
 
 from __future__ import annotations
@@ -165,12 +165,13 @@ def yield_point(
     (:func:`~esovg_drive.driving.prediction.along_lanes`); both boxes grow by ``margin_m``.
     For crossing traffic that the ego would meet within ``yield_time_gap_s`` (its box where
     the other's is, that long before or after), the stop is at the junction's stop line
-    (``span``, :func:`junction_span`; placed ``min_gap_m`` past it, so that IDM's standstill gap
-    stops the ego at the line itself), else (inside the junction already, or too fast to stop there)
-    before the conflict zone (:func:`_zone_edge`); a moving ego that can stop at neither
-    goes on. Ahead of a junction the forecasts reach until the ego would be through it (at
-    most ``junction_horizon_s``): it goes in only when it can go through. For a vehicle
-    beside, the stop is where the two would meet: braking lets it by."""
+    (``span``, :func:`junction_span`; placed ``min_gap_m`` past it, so that IDM's
+    standstill gap stops the ego at the line itself), else (inside the junction already,
+    or too fast to stop there) before the conflict zone (:func:`_zone_edge`); a moving ego
+    that can stop at neither goes on. Ahead of a junction the crossing traffic is forecast
+    until the ego would be through it (at most ``junction_horizon_s``): it goes in only when
+    the forecasts let it through. For a vehicle beside, the stop is where the two would
+    meet: braking lets it by."""
     speed = float(percept.ego.speed[0])
     chosen, beside = _to_yield_to(percept, settings)
     if len(chosen) == 0 or len(path) < 2:
