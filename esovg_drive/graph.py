@@ -26,6 +26,7 @@ from numpy.typing import NDArray
 
 from esovg_drive.freespace import FreeSpace, Nodes
 from esovg_drive.geometry import FloatArray, IntArray
+from esovg_drive.jit import jit_enabled
 from esovg_drive.predicates import certain_signs
 from esovg_drive.rings import Rings
 from esovg_drive.search import astar_dense, dense_weights
@@ -250,6 +251,11 @@ def _tangent_pairs(
     on opposite sides of its line beyond Shewchuk's error bound (keeping a pair that
     is not tangent costs time, dropping one that is could cost the shortest path).
     """
+    if jit_enabled():
+        from esovg_drive.kernels import tangent_keep
+
+        keep = tangent_keep(xy, tangent, prev_pt, next_pt, i, j)
+        return i[keep], j[keep]
     x, y = xy[:, 0], xy[:, 1]
     dx, dy = x[j] - x[i], y[j] - y[i]
     keep = np.ones(len(i), dtype=bool)

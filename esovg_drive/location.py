@@ -8,6 +8,7 @@ import numpy as np
 from numpy.typing import NDArray
 
 from esovg_drive.geometry import FloatArray, IntArray
+from esovg_drive.jit import jit_enabled
 from esovg_drive.predicates import orient
 from esovg_drive.rings import Rings
 
@@ -68,6 +69,20 @@ def locate_points(
         np.minimum.at(owner_box[:, 1], g_owner, box[:, 1])
         np.maximum.at(owner_box[:, 2], g_owner, box[:, 2])
         np.maximum.at(owner_box[:, 3], g_owner, box[:, 3])
+    if jit_enabled() and n and len(box):
+        from esovg_drive.kernels import locate_filter
+
+        fast = locate_filter(xy, rings, own, owner_box)
+        if fast is not None:
+            con_p, con_e, in_region, ins_p, ins_o = fast
+            return PointLocation(
+                inside_point=ins_p,
+                inside_owner=ins_o,
+                outside_region=~in_region if has_region else np.zeros(n, dtype=bool),
+                contact_point=con_p,
+                contact_edge=con_e,
+                contact_vertex=np.ones(len(con_p), dtype=bool),
+            )
     seg_parts, grp_parts = [], []
     step = max(1, BATCH_PAIRS // max(1, len(box)))
     for s in range(0, n, step):

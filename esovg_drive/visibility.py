@@ -22,6 +22,7 @@ from numpy.typing import NDArray
 
 from esovg_drive.cones import as_point, forbids, local_cones
 from esovg_drive.geometry import FloatArray, IntArray
+from esovg_drive.jit import jit_enabled
 from esovg_drive.location import expand_groups
 from esovg_drive.predicates import (
     ABS_FLOOR,
@@ -263,7 +264,25 @@ def blocking_pairs(
     (where a union with other rings could block them).
     """
     along = np.zeros(len(p), dtype=bool)
-    if len(p) * rings.n_edges <= SMALL_PAIRS:
+    seg_out: list[IntArray] = []
+    edge_out: list[IntArray] = []
+    col_m: list[IntArray] = [np.zeros(0, np.intp)]
+    col_e: list[IntArray] = [np.zeros(0, np.intp)]
+    if jit_enabled() and len(p) and rings.n_edges:
+        from esovg_drive.kernels import ALONG, BLOCKED, UNSURE, segment_edge_filter
+
+        m, e, flags = segment_edge_filter(p, q, rings)
+        sure = (flags & BLOCKED) > 0
+        seg_out += [m[sure]]
+        edge_out += [e[sure]]
+        sure = (flags & ALONG) > 0
+        col_m += [m[sure]]
+        col_e += [e[sure]]
+        sure = flags == UNSURE
+        m, e = m[sure], e[sure]
+        batches = [(m[k : k + BATCH_PAIRS], e[k : k + BATCH_PAIRS])
+                   for k in range(0, len(m), BATCH_PAIRS)]
+    elif len(p) * rings.n_edges <= SMALL_PAIRS:
         batches = [
             (np.repeat(np.arange(len(p)), rings.n_edges), np.tile(np.arange(rings.n_edges), len(p)))
         ]
@@ -279,10 +298,6 @@ def blocking_pairs(
             expand_groups(sg, gg, rings)
             for sg, gg in zip(np.split(seg, bounds), np.split(grp, bounds), strict=True)
         ]
-    seg_out: list[IntArray] = []
-    edge_out: list[IntArray] = []
-    col_m: list[IntArray] = []
-    col_e: list[IntArray] = []
     for m, e in batches:
         hit, collinear = _blocking(p, q, m, e, rings)
         seg_out.append(m[hit])

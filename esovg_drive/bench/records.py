@@ -17,6 +17,8 @@ from importlib import metadata
 from pathlib import Path
 from typing import IO, Any
 
+from esovg_drive.jit import jit_version
+
 
 def _version(dist: str) -> str | None:
     try:
@@ -125,7 +127,8 @@ def machine_header(
     extra_packages: Sequence[str] = (),
     started: datetime | None = None,
 ) -> dict[str, Any]:
-    """Host, CPU, Python and library versions (GEOS included), the time, what ran
+    """Host, CPU, Python and library versions (GEOS included; ``jit``: the Numba version
+    of the compiled filters, ``None`` when they are off), the time, what ran
     (:func:`provenance`, with its start ``started``) and ``settings``."""
     import numpy
     import shapely
@@ -141,6 +144,7 @@ def machine_header(
         "numpy": numpy.__version__,
         "shapely": shapely.__version__,
         "geos": shapely.geos_version_string,
+        "jit": jit_version(),
         "packages": {name: _version(name) for name in packages},
         "provenance": provenance(started),
         "settings": dict(settings),

@@ -18,6 +18,7 @@ from typing import TYPE_CHECKING, Any
 
 from esovg_drive.bench.fields import Scene
 from esovg_drive.bench.peers import PEER_TIMERS, PEERS, warm_up_scene
+from esovg_drive.jit import warm_up as warm_up_kernels
 from esovg_drive.planner import plan
 
 if TYPE_CHECKING:
@@ -104,7 +105,9 @@ def warm_up_ours(settings: StaticSettings) -> dict[str, float]:
     """One untimed ``plan`` per method of ours on the throw-away scene of the peers' warm-up
     (first-call costs, as the peers get); returns the seconds each took."""
     scene = warm_up_scene()
-    seconds = {}
+    t0 = time.perf_counter()
+    warm_up_kernels()
+    seconds = {"kernels": round(time.perf_counter() - t0, 4)}
     for method in ("vg", "esovg", "esovg-add"):
         t0 = time.perf_counter()
         plan(scene.start, scene.goal, scene.obstacles, method=method, rho=settings.rhos_deg[0])

@@ -33,6 +33,7 @@ from esovg_drive.driving.targets import keep_lane_path
 from esovg_drive.driving.tracking import hold_lateral, pursuit_params, steer
 from esovg_drive.driving.world import ControlLimits, World
 from esovg_drive.geometry import FloatArray
+from esovg_drive.jit import warm_up
 
 
 @dataclass(frozen=True)
@@ -120,6 +121,7 @@ class PlanningAgent:
         self.name = name
         self.last: StepReport | None = None
         self._window = RoadWindow(self.settings.perception)
+        warm_up()  # the compiled filters load now, not in the first step's timing
 
     @classmethod
     def from_preset(cls, preset: Any) -> PlanningAgent:
