@@ -73,7 +73,7 @@ def region_graph(space: FreeSpace) -> RegionGraph | None:
     next_pt = rings.vertex[rings.next_index[nodes.vertex]]
     i, j = np.triu_indices(len(xy), 1)
     i, j = _tangent_pairs(xy, nodes.tangent, prev_pt, next_pt, i, j)
-    seg, _, _ = blocking_pairs(xy[i], xy[j], rings)
+    seg, _, _ = blocking_pairs(xy[i], xy[j], rings, any_block=True)
     free = np.ones(len(i), dtype=bool)
     free[seg] = False
     graph = RegionGraph(
@@ -161,10 +161,10 @@ class VisibilityGraph:
 
     def _test(self, i: IntArray, j: IntArray, mask: NDArray[np.bool_], region: bool) -> NDArray:
         """Mask of pairs ``(i, j)`` of node positions whose segment is free among ``mask``,
-        and of those that run along an edge of ``mask``'s rings."""
+        and of the free ones that run along an edge of ``mask``'s rings."""
         rings = self.space.rings.select(mask, region=region)
         p, q = self.xy[i], self.xy[j]
-        seg, _, along = blocking_pairs(p, q, rings)
+        seg, _, along = blocking_pairs(p, q, rings, any_block=True)
         free = np.ones(len(i), dtype=bool)
         free[seg] = False
         return np.stack([free, along])

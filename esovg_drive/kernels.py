@@ -1,10 +1,15 @@
-"""Compiled floating-point filters for the segment tests (Numba, when installed).
+"""Compiled (Numba) forms of the planner's hot loops, with the same answers.
 
-The filter decides a (segment, edge) pair only where every sign it uses clears the same
-Shewchuk error bound as :mod:`esovg_drive.predicates`, so each decision is the exact one;
-every other pair (a sign it cannot certify, a contact, a crossing where a polygon touches
-itself) is handed back for the exact numpy tests of :mod:`esovg_drive.visibility`. The
-answers are therefore the same with or without Numba; only the time differs.
+* :func:`segment_edge_filter`: the segment tests of :mod:`esovg_drive.visibility`, pair
+  by pair with the exact signs of :mod:`esovg_drive.expansion`. Where a polygon touches
+  itself (the cones there decide) or a sign is out of the exact range, the pair is handed
+  back to the numpy tests.
+* :func:`locate_filter`: the crossing count of :func:`esovg_drive.location.locate_points`.
+* :func:`tangent_keep`: the float filter of the graph's tangent pairs (the same certain
+  signs: it keeps what the numpy filter keeps).
+* :func:`astar`: the dense A* of :mod:`esovg_drive.search`, the same operations in order.
+
+The tests compare each with its numpy form on inputs built to land on rounding.
 
 This module imports Numba; :mod:`esovg_drive.jit` decides whether it is used.
 """
@@ -17,6 +22,7 @@ from typing import Any
 import numba
 import numpy as np
 
+from esovg_drive.expansion import OUT_OF_RANGE, cross, dot, orient
 from esovg_drive.geometry import FloatArray, IntArray
 from esovg_drive.predicates import ABS_FLOOR, ERROR_BOUND
 
@@ -72,83 +78,91 @@ def _box_apart(
 
 
 @_jit
-def _crossing_code(
-    px: float, py: float, qx: float, qy: float,
-    ax: float, ay: float, bx: float, by: float, pinch: bool,
-) -> int:
-    """Edge ``a b`` against segment ``p q``, no end of either at the other's ends."""
-    dx, dy = qx - px, qy - py
-    s_a = _sign(dx * (ay - py), dy * (ax - px))
-    s_b = _sign(dx * (by - py), dy * (bx - px))
-    if s_a == 0 or s_b == 0:
-        return UNSURE
-    if s_a == s_b:
-        return 0
-    ex, ey = bx - ax, by - ay
-    s_p = _sign(ex * (py - ay), ey * (px - ax))
-    s_q = _sign(ex * (qy - ay), ey * (qx - ax))
-    if s_p == 0 or s_q == 0:
-        return UNSURE
-    if s_p == s_q:
-        return 0
-    return UNSURE if pinch else BLOCKED
-
-
-@_jit
 def _enters_code(
-    fx: float, fy: float, tx: float, ty: float, v: FloatArray, n: FloatArray,
-    r: FloatArray, convex: bool, out_zero: bool, back_zero: bool,
+    fx: float, fy: float, tx: float, ty: float, vx: float, vy: float, nx: float, ny: float,
+    rx: float, ry: float, convex: bool,
 ) -> int:
-    """A segment leaving ring vertex ``v`` (edges to ``n`` next and from ``r`` before) in
-    direction ``t - f``: BLOCKED when it certainly points into the polygon, 0 when
-    certainly not, UNSURE when a sign is undecided. ``out_zero`` / ``back_zero``: the
-    segment ends at ``n`` / ``r``, so that cross product is exactly zero."""
-    wx, wy = tx - fx, ty - fy
-    c_out = 0 if out_zero else _sign((n[0] - v[0]) * wy, (n[1] - v[1]) * wx)
-    c_back = 0 if back_zero else _sign((r[0] - v[0]) * wy, (r[1] - v[1]) * wx)
-    if (c_out == 0 and not out_zero) or (c_back == 0 and not back_zero):
+    """Whether direction ``t - f`` from ring vertex ``v`` (edges to ``n`` next and from
+    ``r`` before) points into its polygon: BLOCKED or 0, UNSURE out of range."""
+    c_out = cross(vx, vy, nx, ny, fx, fy, tx, ty)
+    c_back = cross(vx, vy, rx, ry, fx, fy, tx, ty)
+    if c_out == OUT_OF_RANGE or c_back == OUT_OF_RANGE:
         return UNSURE
-    # a convex corner's interior lies between the two edges; a reflex one's is all but that
+    # a convex corner's interior lies between its two edges; a reflex one's is all but that
     inside = (c_out > 0 and c_back < 0) if convex else (c_out > 0 or c_back < 0)
     return BLOCKED if inside else 0
 
 
 @_jit
-def _same(u: FloatArray, x: float, y: float) -> bool:
-    return u[0] == x and u[1] == y
+def _inside_edge(ax: float, ay: float, bx: float, by: float, x: float, y: float) -> int:
+    """1 when ``(x, y)``, on the line of edge ``a b``, lies strictly between its ends."""
+    d1 = dot(ax, ay, x, y, ax, ay, bx, by)
+    d2 = dot(bx, by, x, y, bx, by, ax, ay)
+    if d1 == OUT_OF_RANGE or d2 == OUT_OF_RANGE:
+        return OUT_OF_RANGE
+    return 1 if d1 > 0 and d2 > 0 else 0
 
 
 @_jit
 def _pair_code(
-    p: FloatArray, q: FloatArray, e: int, vertex: FloatArray, next_index: IntArray,
-    prev_index: IntArray, turn: Any, pinch: Any, edge_pinch: Any,
+    px: float, py: float, qx: float, qy: float, ax: float, ay: float, bx: float, by: float,
+    rx: float, ry: float, convex: bool, pinch: bool, edge_pinch: bool,
 ) -> int:
-    """Flags of edge ``e`` against segment ``p q``: 0 when it certainly neither blocks nor
-    runs along it; otherwise BLOCKED and ALONG as the exact tests would find, or UNSURE.
-
-    A segment from a ring vertex is the common case (a graph edge between corners): its
-    start vertex decides by the segment's direction there, as the exact tests do, and an
-    edge ending at it does not block (its end vertex is judged with the next edge).
-    """
-    a, b = vertex[e], vertex[next_index[e]]
-    px, py, qx, qy = p[0], p[1], q[0], q[1]
-    at_p, at_q = _same(a, px, py), _same(a, qx, qy)
-    b_end = _same(b, px, py) or _same(b, qx, qy)
-    if not (at_p or at_q or b_end):
-        return _crossing_code(px, py, qx, qy, a[0], a[1], b[0], b[1], edge_pinch[e])
-    dx, dy = qx - px, qy - py
-    if at_p or at_q:
-        tx, ty = (qx, qy) if at_p else (px, py)
-        along = b_end  # the segment is this edge (either way round)
-        if pinch[e] or (not along and _sign(dx * (b[1] - py), dy * (b[0] - px)) == 0):
+    """Flags of edge ``a b`` (and its start vertex ``a``, entered from ``r``) against
+    segment ``p q``, by the rules of :func:`esovg_drive.visibility._blocking` in the same
+    order with exact signs: BLOCKED, ALONG (both ends on the segment's line), 0, or UNSURE
+    where a polygon touches itself there or a sign is out of the exact range."""
+    o_a, o_b = orient(px, py, qx, qy, ax, ay), orient(px, py, qx, qy, bx, by)
+    if o_a == OUT_OF_RANGE or o_b == OUT_OF_RANGE:
+        return UNSURE
+    if o_a * o_b > 0:  # the edge strictly on one side of the segment's line
+        return 0
+    along = ALONG if o_a == 0 and o_b == 0 else 0
+    o_p, o_q = orient(ax, ay, bx, by, px, py), orient(ax, ay, bx, by, qx, qy)
+    if o_p == OUT_OF_RANGE or o_q == OUT_OF_RANGE:
+        return UNSURE
+    blocked = o_a * o_b < 0 and o_p * o_q < 0  # a proper crossing
+    if blocked and edge_pinch:
+        return UNSURE
+    at_p, at_q = ax == px and ay == py, ax == qx and ay == qy
+    inner = False  # vertex a inside the segment
+    if o_a == 0 and not blocked and not at_p and not at_q:
+        after_p = dot(px, py, ax, ay, px, py, qx, qy)
+        before_q = dot(qx, qy, ax, ay, qx, qy, px, py)
+        if after_p == OUT_OF_RANGE or before_q == OUT_OF_RANGE:
             return UNSURE
-        r = vertex[prev_index[e]]
-        code = _enters_code(a[0], a[1], tx, ty, a, b, r, turn[e] > 0, along, _same(r, tx, ty))
-        if code == UNSURE or not along:
-            return code
-        return code | ALONG
-    # b at an end and a off the segment's line: no contact but at b.
-    return 0 if _sign(dx * (a[1] - py), dy * (a[0] - px)) != 0 else UNSURE
+        inner = after_p >= 0 and before_q >= 0
+    for ahead in (True, False):  # vertex a on the segment: its direction there decides
+        if ((at_p if ahead else at_q) or inner) and not blocked:
+            if pinch:
+                return UNSURE
+            if ahead:
+                code = _enters_code(px, py, qx, qy, ax, ay, bx, by, rx, ry, convex)
+            else:
+                code = _enters_code(qx, qy, px, py, ax, ay, bx, by, rx, ry, convex)
+            if code == UNSURE:
+                return UNSURE
+            blocked = code == BLOCKED
+    # an end strictly inside the edge: blocked when the segment turns to its left side
+    for first in (True, False):
+        o_end = o_p if first else o_q
+        x, y = (px, py) if first else (qx, qy)
+        at_end = (at_p if first else at_q) or (bx == x and by == y)
+        if o_end != 0 or blocked or at_end:
+            continue
+        inside = _inside_edge(ax, ay, bx, by, x, y)
+        if inside == OUT_OF_RANGE:
+            return UNSURE
+        if inside == 0:
+            continue
+        side = cross(ax, ay, bx, by, px, py, qx, qy)
+        if side == OUT_OF_RANGE:
+            return UNSURE
+        if (side if first else -side) > 0:
+            if edge_pinch:
+                return UNSURE
+            blocked = True
+    return (BLOCKED if blocked else 0) | along
 
 
 @_jit
@@ -172,8 +186,10 @@ def _filter(
     group_start: IntArray,
     group_stop: IntArray,
     group_box: FloatArray,
+    any_block: bool,
 ) -> tuple[IntArray, IntArray, Any]:
-    """(segment, edge, code) of every pair the filter does not certainly clear."""
+    """(segment, edge, code) of every pair the filter does not certainly clear; with
+    ``any_block``, a segment found blocked keeps that one pair only."""
     cap = 64
     out_m = np.empty(cap, dtype=np.intp)
     out_e = np.empty(cap, dtype=np.intp)
@@ -183,7 +199,11 @@ def _filter(
         px, py, qx, qy = p[m, 0], p[m, 1], q[m, 0], q[m, 1]
         lo_x, hi_x = min(px, qx), max(px, qx)
         lo_y, hi_y = min(py, qy), max(py, qy)
+        first = n  # this segment's pairs start here
+        done = False
         for g in range(len(group_start)):
+            if done:
+                break
             x0, y0, x1, y1 = group_box[g, 0], group_box[g, 1], group_box[g, 2], group_box[g, 3]
             if lo_x > x1 or hi_x < x0 or lo_y > y1 or hi_y < y0:
                 continue
@@ -193,10 +213,20 @@ def _filter(
                 if (lo_x > edge_box[e, 2] or hi_x < edge_box[e, 0]
                         or lo_y > edge_box[e, 3] or hi_y < edge_box[e, 1]):
                     continue
-                code = _pair_code(p[m], q[m], e, vertex, next_index, prev_index, turn,
-                                  pinch, edge_pinch)
+                b = next_index[e]
+                dx, dy = qx - px, qy - py
+                s_a = _sign(dx * (vertex[e, 1] - py), dy * (vertex[e, 0] - px))
+                if s_a != 0 and s_a == _sign(dx * (vertex[b, 1] - py), dy * (vertex[b, 0] - px)):
+                    continue  # the edge certainly on one side of the segment's line
+                r = prev_index[e]
+                code = _pair_code(px, py, qx, qy, vertex[e, 0], vertex[e, 1], vertex[b, 0],
+                                  vertex[b, 1], vertex[r, 0], vertex[r, 1], turn[e] > 0,
+                                  pinch[e], edge_pinch[e])
                 if code == 0:
                     continue
+                if any_block and code & BLOCKED:
+                    n = first
+                    done = True
                 if n == len(out_m):
                     out_m, out_e = _grow(out_m, n + 1), _grow(out_e, n + 1)
                     grown_c = np.empty(len(out_m), dtype=np.int8)
@@ -204,6 +234,8 @@ def _filter(
                     out_c = grown_c
                 out_m[n], out_e[n], out_c[n] = m, e, code
                 n += 1
+                if done:
+                    break
     return out_m[:n], out_e[:n], out_c[:n]
 
 
@@ -241,7 +273,7 @@ def _locate(
     xy: FloatArray, vertex: FloatArray, next_index: IntArray, owner: IntArray,
     group_start: IntArray, group_stop: IntArray, group_box: FloatArray,
     group_owner: IntArray, own: IntArray, owner_box: FloatArray, use_own: bool,
-) -> tuple[bool, list[int], list[int], Any, list[int], list[int]]:
+) -> tuple[bool, list[int], list[int], list[bool], Any, list[int], list[int]]:
     """Located points: see :func:`locate_filter` (the first item false when unsure)."""
     width = 1
     for g in range(len(group_owner)):
@@ -251,7 +283,7 @@ def _locate(
     seen = np.zeros(width, dtype=np.bool_)
     in_region = np.zeros(len(xy), dtype=np.bool_)
     ins_p, ins_o = [0], [0]
-    con_p, con_e = [0], [0]
+    con_p, con_e, con_v = [0], [0], [True]
     for k in range(len(xy)):
         x, y = xy[k, 0], xy[k, 1]
         touched = [0]
@@ -276,6 +308,7 @@ def _locate(
                     boundary[slot] = True
                     con_p.append(k)
                     con_e.append(e)
+                    con_v.append(True)
                     continue
                 if bx == x and by == y:
                     continue
@@ -285,9 +318,14 @@ def _locate(
                     max(ay, by) >= y)
                 if not (up or down or in_box):
                     continue
-                o = _sign((bx - ax) * (y - ay), (by - ay) * (x - ax))
-                if o == 0:  # maybe on the edge: for the exact tests
-                    return False, con_p, con_e, in_region, ins_p, ins_o
+                o = orient(ax, ay, bx, by, x, y)
+                if o == OUT_OF_RANGE:
+                    return False, con_p, con_e, con_v, in_region, ins_p, ins_o
+                if o == 0 and in_box:  # inside the edge
+                    boundary[slot] = True
+                    con_p.append(k)
+                    con_e.append(e)
+                    con_v.append(False)
                 if (up and o > 0) or (down and o < 0):
                     count[slot] += 1
         touched.sort()
@@ -301,16 +339,16 @@ def _locate(
             count[slot] = 0
             boundary[slot] = False
             seen[slot] = False
-    return True, con_p[1:], con_e[1:], in_region, ins_p[1:], ins_o[1:]
+    return True, con_p[1:], con_e[1:], con_v[1:], in_region, ins_p[1:], ins_o[1:]
 
 
 def locate_filter(
     xy: FloatArray, rings: Any, own: IntArray | None, owner_box: FloatArray | None
-) -> tuple[IntArray, IntArray, Any, IntArray, IntArray] | None:
-    """:func:`esovg_drive.location.locate_points`' crossing count, compiled: ``(contact
-    point, contact edge, in region, inside point, inside owner)`` in the same order, every
-    contact at a ring vertex. ``None`` when a point may lie inside an edge (a sign the
-    filter cannot certify): the exact tests then locate the points."""
+) -> tuple[IntArray, IntArray, Any, Any, IntArray, IntArray] | None:
+    """:func:`esovg_drive.location.locate_points`' crossing count, compiled with exact
+    signs: ``(contact point, contact edge, contact at a vertex, in region, inside point,
+    inside owner)`` in the same order. ``None`` when a sign is out of the exact range:
+    the numpy tests then locate the points."""
     use_own = own is not None and owner_box is not None
     found = _locate(
         _f(xy), _f(rings.vertex), _i(rings.next_index), _i(rings.owner),
@@ -320,24 +358,75 @@ def locate_filter(
     )
     if not found[0]:
         return None
-    con_p, con_e, in_region, ins_p, ins_o = found[1:]
-    return (np.asarray(con_p, dtype=np.intp), np.asarray(con_e, dtype=np.intp), in_region,
+    con_p, con_e, con_v, in_region, ins_p, ins_o = found[1:]
+    return (np.asarray(con_p, dtype=np.intp), np.asarray(con_e, dtype=np.intp),
+            np.asarray(con_v, dtype=bool), in_region,
             np.asarray(ins_p, dtype=np.intp), np.asarray(ins_o, dtype=np.intp))
 
 
+@_jit
+def _astar(
+    weights: FloatArray, source: int, target: int, heuristic: FloatArray
+) -> tuple[IntArray, float]:
+    n = len(weights)
+    g = np.full(n, np.inf)
+    g[source] = 0.0
+    parent = np.full(n, -1, dtype=np.intp)
+    open_f = np.full(n, np.inf)
+    open_f[source] = heuristic[source]
+    while True:
+        node = 0
+        for k in range(1, n):  # the first least, as numpy's argmin
+            if open_f[k] < open_f[node]:
+                node = k
+        if not np.isfinite(open_f[node]):
+            return np.zeros(0, dtype=np.intp), np.inf
+        if node == target:
+            break
+        open_f[node] = np.inf
+        for k in range(n):
+            cand = g[node] + weights[node, k]
+            if cand < g[k]:
+                g[k] = cand
+                parent[k] = node
+                open_f[k] = cand + heuristic[k]
+    count = 1
+    k = target
+    while k != source:
+        k = parent[k]
+        count += 1
+    path = np.empty(count, dtype=np.intp)
+    k = target
+    for at in range(count - 1, -1, -1):
+        path[at] = k
+        k = parent[k]
+    return path, g[target]
+
+
+def astar(
+    weights: FloatArray, source: int, target: int, heuristic: FloatArray
+) -> tuple[list[int], float]:
+    """:func:`esovg_drive.search.astar_dense`, compiled: the same operations in the same
+    order (the same path and length, ties broken alike)."""
+    path, length = _astar(_f(weights), source, target, _f(heuristic))
+    return path.tolist(), float(length)
+
+
 def segment_edge_filter(
-    p: FloatArray, q: FloatArray, rings: Any
+    p: FloatArray, q: FloatArray, rings: Any, any_block: bool = False
 ) -> tuple[IntArray, IntArray, Any]:
     """The compiled filter over every (segment ``p[m] q[m]``, edge of ``rings``) pair.
 
     Returns ``(m, e, flags)`` for the pairs not certainly clear: :data:`BLOCKED` and
     :data:`ALONG` where the filter is sure (as the exact tests would find), and
-    :data:`UNSURE` alone where only the exact tests can tell.
+    :data:`UNSURE` alone where only the exact tests can tell. With ``any_block``, a
+    segment found blocked has that one pair only (enough to know it is blocked).
     """
     return _filter(  # type: ignore[no-any-return]
         _f(p), _f(q), _f(rings.vertex), _i(rings.next_index), _i(rings.prev_index),
         np.ascontiguousarray(rings.turn, dtype=np.int8), _b(rings.pinch), _b(rings.edge_pinch),
         _f(rings.edge_box), _i(rings.group_start), _i(rings.group_stop), _f(rings.group_box),
+        any_block,
     )
 
 
@@ -350,6 +439,7 @@ def warm_up() -> None:
     rings = build_rings([box(0.0, 0.0, 1.0, 1.0)], None)
     segment_edge_filter(np.array([[-1.0, 0.5]]), np.array([[2.0, 0.5]]), rings)
     locate_filter(np.array([[0.5, 0.5]]), rings, None, None)
+    astar(np.array([[np.inf, 1.0], [1.0, np.inf]]), 0, 1, np.zeros(2))
     ends = np.arange(2, dtype=np.intp)
     tangent_keep(rings.vertex, np.ones(4, dtype=bool), rings.vertex, rings.vertex,
                  ends[:1], ends[1:])

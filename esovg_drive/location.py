@@ -74,14 +74,14 @@ def locate_points(
 
         fast = locate_filter(xy, rings, own, owner_box)
         if fast is not None:
-            con_p, con_e, in_region, ins_p, ins_o = fast
+            con_p, con_e, con_v, in_region, ins_p, ins_o = fast
             return PointLocation(
                 inside_point=ins_p,
                 inside_owner=ins_o,
                 outside_region=~in_region if has_region else np.zeros(n, dtype=bool),
                 contact_point=con_p,
                 contact_edge=con_e,
-                contact_vertex=np.ones(len(con_p), dtype=bool),
+                contact_vertex=con_v,
             )
     seg_parts, grp_parts = [], []
     step = max(1, BATCH_PAIRS // max(1, len(box)))

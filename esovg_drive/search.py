@@ -5,6 +5,7 @@ from __future__ import annotations
 import numpy as np
 
 from esovg_drive.geometry import FloatArray, IntArray
+from esovg_drive.jit import jit_enabled
 
 
 def astar_dense(
@@ -20,6 +21,10 @@ def astar_dense(
     >>> astar_dense(w, 0, 2, np.zeros(3))
     ([0, 1, 2], 2.0)
     """
+    if jit_enabled():
+        from esovg_drive.kernels import astar
+
+        return astar(weights, source, target, heuristic)
     n = len(weights)
     g = np.full(n, np.inf)
     g[source] = 0.0

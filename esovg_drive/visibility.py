@@ -255,13 +255,15 @@ def _blocking_near(
 
 
 def blocking_pairs(
-    p: FloatArray, q: FloatArray, rings: Rings
+    p: FloatArray, q: FloatArray, rings: Rings, any_block: bool = False
 ) -> tuple[IntArray, IntArray, NDArray[np.bool_]]:
     """All (segment, edge) pairs where edge ``e`` (or its vertex) blocks ``p[m] q[m]``.
 
     ``p`` and ``q`` are ``(M, 2)`` segment ends, none of them forbidden, ``p[m] != q[m]``.
     Also returns an ``(M,)`` mask of the segments that run along some edge of ``rings``
-    (where a union with other rings could block them).
+    (where a union with other rings could block them). With ``any_block``, only whether
+    a segment is blocked is asked: a blocked one may have fewer pairs (at least one) and
+    its ``along`` may be false; free segments are answered in full.
     """
     along = np.zeros(len(p), dtype=bool)
     seg_out: list[IntArray] = []
@@ -271,7 +273,7 @@ def blocking_pairs(
     if jit_enabled() and len(p) and rings.n_edges:
         from esovg_drive.kernels import ALONG, BLOCKED, UNSURE, segment_edge_filter
 
-        m, e, flags = segment_edge_filter(p, q, rings)
+        m, e, flags = segment_edge_filter(p, q, rings, any_block)
         sure = (flags & BLOCKED) > 0
         seg_out += [m[sure]]
         edge_out += [e[sure]]
@@ -312,7 +314,7 @@ def blocking_pairs(
 
 def segments_blocked(p: FloatArray, q: FloatArray, rings: Rings) -> NDArray[np.bool_]:
     """``(M,)`` mask of the segments ``p[m] q[m]`` that enter the forbidden set."""
-    seg, _, _ = blocking_pairs(p, q, rings)
+    seg, _, _ = blocking_pairs(p, q, rings, any_block=True)
     blocked = np.zeros(len(p), dtype=bool)
     blocked[seg] = True
     return blocked

@@ -75,6 +75,15 @@ def _check_blocking(p, q, rings) -> None:
         zip(seg_off.tolist(), edge_off.tolist(), strict=True)
     )
     np.testing.assert_array_equal(along_on, along_off)
+    # asked only whether each is blocked: the same segments, and along where free
+    seg_any, edge_any, along_any = blocking_pairs(p, q, rings, any_block=True)
+    assert set(seg_any.tolist()) == set(seg_off.tolist())
+    assert set(zip(seg_any.tolist(), edge_any.tolist(), strict=True)) <= set(
+        zip(seg_off.tolist(), edge_off.tolist(), strict=True)
+    )
+    free = np.ones(len(p), dtype=bool)
+    free[seg_off] = False
+    np.testing.assert_array_equal(along_any[free], along_off[free])
 
 
 def _check_location(xy, rings, has_region, own=None) -> None:
@@ -181,14 +190,17 @@ def test_filter_decides_crossings_and_corners_itself() -> None:
     assert set(m[(flags & kernels.ALONG) > 0].tolist()) == {3}
 
 
-def test_filter_hands_points_on_edges_back() -> None:
-    """A point inside an edge is left to the exact tests (``None``); one off every edge
-    is located by the filter, as the numpy tests locate it."""
+def test_filter_locates_points_on_edges_exactly() -> None:
+    """A point inside an edge is a contact (not at a vertex), a point at a vertex a
+    vertex contact, one inside the box inside it: as the numpy tests find."""
     rings = FreeSpace([box(0, 0, 2, 2)], None).rings
-    assert kernels.locate_filter(np.array([[1.0, 0.0]]), rings, None, None) is None
-    found = kernels.locate_filter(np.array([[1.0, 1.0], [3.0, 1.0]]), rings, None, None)
+    xy = np.array([[1.0, 0.0], [0.0, 0.0], [1.0, 1.0], [3.0, 1.0]])
+    found = kernels.locate_filter(xy, rings, None, None)
     assert found is not None
-    assert found[3].tolist() == [0] and found[4].tolist() == [0]  # (1, 1) inside obstacle 0
+    con_p, _, con_v, _, ins_p, ins_o = found
+    assert con_p.tolist() == [0, 1] and con_v.tolist() == [False, True]
+    assert ins_p.tolist() == [2] and ins_o.tolist() == [0]
+    _check_location(xy, rings, False)
 
 
 def test_one_compiled_signature_per_filter() -> None:
@@ -198,5 +210,5 @@ def test_one_compiled_signature_per_filter() -> None:
     scene = prepare([box(1, -1, 3, 2), box(4, 0, 5, 3)], box(-5, -5, 10, 10))
     for goal in [(6, 1), (2, 4), (4.5, -2)]:
         assert scene.plan((0, 0), goal, "vg").found
-    for name in ("_filter", "_locate", "_tangent_keep"):
+    for name in ("_filter", "_locate", "_tangent_keep", "_astar"):
         assert len(getattr(kernels, name).signatures) == 1, name
