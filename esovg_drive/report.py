@@ -198,6 +198,7 @@ def record_line(name: str, r: dict[str, Any]) -> str:
         ("python", r.get("python")), ("numpy", r.get("numpy")), ("shapely", r.get("shapely")),
         ("GEOS", r.get("geos")), ("highway-env", packages.get("highway-env")),
         *((name, packages.get(name)) for name in PEERS),
+        ("compiled filters: Numba", r.get("jit")),
     )  # fmt: skip
     versions = ", ".join(f"{k} {v}" for k, v in named if v)
     machine = f"{r.get('host', '?')} ({r.get('cpu', '?')}, {r.get('cpu_count', '?')} cores)"

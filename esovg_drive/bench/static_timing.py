@@ -103,13 +103,14 @@ def _time_peer(scene: Scene, name: str, settings: StaticSettings) -> dict[str, A
 
 def warm_up_ours(settings: StaticSettings) -> dict[str, float]:
     """One untimed ``plan`` per method of ours on the throw-away scene of the peers' warm-up
-    (first-call costs, as the peers get); returns the seconds each took."""
+    (first-call costs, as the peers get); returns the seconds each took, the first one's
+    with the compiled filters' loading."""
     scene = warm_up_scene()
-    t0 = time.perf_counter()
-    warm_up_kernels()
-    seconds = {"kernels": round(time.perf_counter() - t0, 4)}
+    seconds = {}
     for method in ("vg", "esovg", "esovg-add"):
         t0 = time.perf_counter()
+        if method == "vg":
+            warm_up_kernels()  # the compiled filters load (or compile) here
         plan(scene.start, scene.goal, scene.obstacles, method=method, rho=settings.rhos_deg[0])
         seconds[method] = round(time.perf_counter() - t0, 4)
     return seconds
