@@ -9,31 +9,56 @@ filters only decide what the exact numpy tests would, faster.
 
 from __future__ import annotations
 
+import hashlib
 import os
 import warnings
 from collections.abc import Iterator
 from contextlib import contextmanager
 from importlib import metadata
+from pathlib import Path
 
 #: ``None`` until first asked: then whether the filters run.
-_state: dict[str, bool | None] = {"on": None, "loaded": False}
+_state: dict[str, bool | None] = {"on": None}
 
 
 def _load() -> bool:
+    """Import Numba and the filters, and load (or compile) them all now; ``False`` with a
+    warning when that fails (the numpy tests then run alone)."""
     if os.environ.get("ESOVG_DRIVE_JIT", "1") == "0":
         return False
     try:
-        import esovg_drive.kernels  # noqa: F401  (imports Numba)
-    except ImportError as exc:  # no Numba, or one that does not import
-        if not isinstance(exc, ModuleNotFoundError):
-            warnings.warn(f"esovg_drive: compiled filters off ({exc})", stacklevel=3)
+        from esovg_drive import expansion, kernels  # imports Numba
+
+        _drop_stale_cache(Path(expansion.__file__), Path(kernels.__file__))
+        kernels.warm_up()
+    except ModuleNotFoundError:  # no Numba: the numpy tests alone, silently
         return False
-    _state["loaded"] = True
+    except Exception as exc:  # a Numba that does not import or compile here
+        warnings.warn(f"esovg_drive: compiled filters off ({exc})", stacklevel=3)
+        return False
     return True
 
 
+def _drop_stale_cache(expansion: Path, kernels: Path) -> None:
+    """Numba's disk cache of the filters does not notice a change of the exact signs they
+    inline from another file: when ``expansion.py`` changed, drop the filters' cache."""
+    cache = kernels.parent / "__pycache__"
+    stamp = cache / "esovg_drive_expansion.sha256"
+    digest = hashlib.sha256(expansion.read_bytes()).hexdigest()
+    try:
+        if stamp.is_file() and stamp.read_text() == digest:
+            return
+        for old in cache.glob(f"{kernels.stem}.*.nb[ci]"):
+            old.unlink()
+        cache.mkdir(exist_ok=True)
+        stamp.write_text(digest)
+    except OSError:  # a read-only install: Numba caches elsewhere, from a fresh install
+        pass
+
+
 def jit_enabled() -> bool:
-    """Whether the compiled filters are used (the first call imports Numba)."""
+    """Whether the compiled filters are used (the first call imports Numba and loads them;
+    not thread-safe, like :func:`jit_disabled`)."""
     on = _state["on"]
     if on is None:
         on = _state["on"] = _load()
@@ -59,7 +84,4 @@ def jit_disabled() -> Iterator[None]:
 def warm_up() -> None:
     """Load the compiled filters now (from Numba's disk cache, or compile them the first
     time, about 10 s), so that no timed plan pays for it."""
-    if jit_enabled():
-        from esovg_drive.kernels import warm_up as load
-
-        load()
+    jit_enabled()

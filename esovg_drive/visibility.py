@@ -306,10 +306,18 @@ def blocking_pairs(
         edge_out.append(e[hit])
         col_m.append(m[collinear])
         col_e.append(e[collinear])
-    cm, ce = np.concatenate(col_m), np.concatenate(col_e)
+    # (segment, edge) order, whichever pairs the compiled filter decided: the union test
+    # reports the first covering edges it meets, and callers see the same pairs either way
+    cm, ce = _sorted_pairs(np.concatenate(col_m), np.concatenate(col_e))
     along[cm] = True
     um, ue = _union_along(p, q, cm, ce, rings)
-    return np.concatenate([*seg_out, um]), np.concatenate([*edge_out, ue]), along
+    seg, edge = _sorted_pairs(np.concatenate([*seg_out, um]), np.concatenate([*edge_out, ue]))
+    return seg, edge, along
+
+
+def _sorted_pairs(m: IntArray, e: IntArray) -> tuple[IntArray, IntArray]:
+    order = np.lexsort((e, m))
+    return m[order], e[order]
 
 
 def segments_blocked(p: FloatArray, q: FloatArray, rings: Rings) -> NDArray[np.bool_]:

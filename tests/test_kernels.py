@@ -15,12 +15,13 @@ import numpy as np
 import pytest
 from hypothesis import given, settings
 from hypothesis import strategies as st
+from shapely import affinity
 from shapely.geometry import MultiPolygon, Polygon, box
 from test_exact import SETTINGS, contacts, scenes
 
 from esovg_drive import kernels, prepare
 from esovg_drive.freespace import FreeSpace
-from esovg_drive.graph import _tangent_pairs
+from esovg_drive.graph import _REGION_GRAPHS, _tangent_pairs
 from esovg_drive.jit import jit_disabled, jit_enabled, warm_up
 from esovg_drive.location import locate_points
 from esovg_drive.visibility import blocking_pairs, segments_blocked
@@ -71,9 +72,8 @@ def _blocking_both(p, q, rings):
 
 def _check_blocking(p, q, rings) -> None:
     (seg_on, edge_on, along_on), (seg_off, edge_off, along_off) = _blocking_both(p, q, rings)
-    assert set(zip(seg_on.tolist(), edge_on.tolist(), strict=True)) == set(
-        zip(seg_off.tolist(), edge_off.tolist(), strict=True)
-    )
+    np.testing.assert_array_equal(seg_on, seg_off)  # the same pairs, in the same order
+    np.testing.assert_array_equal(edge_on, edge_off)
     np.testing.assert_array_equal(along_on, along_off)
     # asked only whether each is blocked: the same segments, and along where free
     seg_any, edge_any, along_any = blocking_pairs(p, q, rings, any_block=True)
@@ -136,6 +136,68 @@ def test_filters_match_numpy_where_boundaries_touch(obstacle, region) -> None:
     _check_location(rings.vertex, rings, region is not None, own=rings.owner)
 
 
+def test_union_along_edges_on_both_sides_is_the_same_with_the_filters() -> None:
+    """Edges along both sides of a segment, one of a polygon that touches itself on the
+    line: the union test must meet the covering edges in the same order either way, so
+    that the same obstacles are reported as blocking (a review found they were not)."""
+    obstacles = [MultiPolygon([box(0, -1, 1, 0), box(1, 0, 2, 1)]), box(0, 0, 3, 1),
+                 box(0, -1, 3, 0)]  # fmt: skip
+    space = FreeSpace(obstacles, None)
+    p, q = np.array([[-1.0, 0.0]]), np.array([[4.0, 0.0]])
+    _check_blocking(p, q, space.rings)
+    path = np.vstack([p, q])
+    none = np.zeros(3, dtype=bool)
+    on = space.path_blockers(path, none, first_only=False)
+    with jit_disabled():
+        off = FreeSpace(obstacles, None).path_blockers(path, none, first_only=False)
+    np.testing.assert_array_equal(on, off)
+
+
+@st.composite
+def extreme_scenes(draw):
+    """The rounding scenes moved to magnitudes where the expansions are out of range or
+    the products overflow (1e300, 1e-300, a 1e15 offset): the filters must hand those
+    back, not decide them wrongly."""
+    start, goal, obstacles, region, _ = draw(scenes(large=False))
+    scale = draw(st.sampled_from([1e-300, 1e-160, 1e150, 1e300]))
+    shift = draw(st.sampled_from([0.0, 1e15]))
+
+    def move(g):
+        return affinity.translate(affinity.scale(g, scale, scale, origin=(0, 0)), shift, shift)
+
+    obstacles = [move(o) for o in obstacles]
+    region = None if region is None else move(region)
+    if not all(o.is_valid and o.area > 0 for o in obstacles):
+        return draw(scenes(large=False))
+    pts = [(x * scale + shift, y * scale + shift) for x, y in (start, goal)]
+    return pts[0], pts[1], obstacles, region, []
+
+
+@settings(max_examples=100, **SETTINGS)
+@given(scene=extreme_scenes(), picks=picks)
+def test_filters_match_numpy_at_extreme_magnitudes(scene, picks) -> None:
+    start, goal, obstacles, region, _ = scene
+    _check_scene(start, goal, obstacles, region, picks)
+
+
+def test_filters_decide_ordinary_scenes_themselves() -> None:
+    """On boxes and triangles at ordinary coordinates the compiled filters decide every
+    pair and point: the comparisons above are not met by handing everything back."""
+    rng = np.random.default_rng(7)
+    for _ in range(20):
+        obstacles = [box(x, y, x + w, y + h) for x, y, w, h in rng.uniform(0, 5, (4, 4))]
+        obstacles.append(Polygon(rng.uniform(0, 10, (3, 2))).buffer(0))
+        rings = FreeSpace(obstacles, box(-1, -1, 11, 11)).rings
+        v = rings.vertex
+        i, j = np.triu_indices(len(v), 1)
+        keep = np.any(v[i] != v[j], axis=1)
+        _, _, flags = kernels.segment_edge_filter(v[i][keep], v[j][keep], rings)
+        assert not np.any(flags == kernels.UNSURE)
+        assert kernels.locate_filter(v, rings, rings.owner, None) is not None
+        assert kernels.locate_filter(np.vstack([v, (v + v[rings.next_index]) / 2]), rings,
+                                     None, None) is not None
+
+
 def test_crossing_at_a_pinch_is_left_to_the_exact_tests() -> None:
     """A segment crossing the outline exactly where a hole's vertex touches it goes from
     outside into the hole through that point: free, which only the cones there tell (the
@@ -168,7 +230,9 @@ def test_tangent_filter_matches_numpy(scene) -> None:
 @given(scene=contacts(), method=st.sampled_from(["vg", "esovg", "esovg-add"]))
 def test_plans_are_identical_with_and_without_the_filters(scene, method) -> None:
     start, goal, obstacles, region, _ = scene
+    _REGION_GRAPHS.clear()  # each side builds its own region graph
     on = prepare(obstacles, region).plan(start, goal, method)
+    _REGION_GRAPHS.clear()
     with jit_disabled():
         off = prepare(obstacles, region).plan(start, goal, method)
     assert on.status == off.status
@@ -212,3 +276,27 @@ def test_one_compiled_signature_per_filter() -> None:
         assert scene.plan((0, 0), goal, "vg").found
     for name in ("_filter", "_locate", "_tangent_keep", "_astar"):
         assert len(getattr(kernels, name).signatures) == 1, name
+
+
+def test_stale_filter_cache_is_dropped_when_the_exact_signs_change(tmp_path) -> None:
+    """Numba's cache of the filters ignores changes to the expansion file they inline: the
+    switch drops it then, and keeps it otherwise."""
+    from esovg_drive.jit import _drop_stale_cache
+
+    expansion, kernel_file = tmp_path / "expansion.py", tmp_path / "kernels.py"
+    expansion.write_text("v1")
+    kernel_file.write_text("")
+    cache = tmp_path / "__pycache__"
+    cache.mkdir()
+    entry = cache / "kernels._filter-1.py311.nbi"
+    other = cache / "expansion.cross-1.py311.nbi"
+    for f in (entry, other):
+        f.write_text("")
+    _drop_stale_cache(expansion, kernel_file)  # no stamp yet: dropped
+    assert not entry.exists() and other.exists()
+    entry.write_text("")
+    _drop_stale_cache(expansion, kernel_file)  # unchanged: kept
+    assert entry.exists()
+    expansion.write_text("v2")
+    _drop_stale_cache(expansion, kernel_file)  # changed: dropped
+    assert not entry.exists() and other.exists()
