@@ -129,37 +129,46 @@ def _one_product(a: float, b: float, c: float, d: float) -> int:
 
 
 @_jit
-def cross(ax: float, ay: float, bx: float, by: float, cx: float, cy: float, dx: float,
-          dy: float) -> int:
-    """Exact sign of ``(b - a) x (d - c)``; :data:`OUT_OF_RANGE` when it cannot tell."""
-    u1, v1, w_x, w_y = bx - ax, by - ay, dx - cx, dy - cy
-    left, right = u1 * w_y, v1 * w_x
+def filtered(left: float, right: float) -> int:
+    """+1 / -1 when ``left - right`` (two products of input differences) certainly has
+    that sign by Shewchuk's bound, 0 when the float value cannot decide (also inf, nan)."""
     det = left - right
     bound = ERROR_BOUND * (abs(left) + abs(right)) + ABS_FLOOR
     if det > bound:
         return 1
     if det < -bound:
         return -1
-    if u1 == 0.0 or w_y == 0.0 or v1 == 0.0 or w_x == 0.0:
-        return _one_product(u1, w_y, -v1, w_x)
-    return _exact(ax, ay, bx, by, cx, cy, dx, dy, False)
+    return 0
+
+
+@_jit
+def _exact_sign(ax: float, ay: float, bx: float, by: float, cx: float, cy: float, dx: float,
+                dy: float, is_dot: bool) -> int:
+    u1, v1, w_x, w_y = bx - ax, by - ay, dx - cx, dy - cy
+    if is_dot:  # u1 w_x + v1 w_y
+        left, right, a, b, c, d = u1 * w_x, -(v1 * w_y), u1, w_x, v1, w_y
+    else:  # u1 w_y - v1 w_x
+        left, right, a, b, c, d = u1 * w_y, v1 * w_x, u1, w_y, -v1, w_x
+    sign = filtered(left, right)
+    if sign != 0:
+        return sign
+    if a == 0.0 or b == 0.0 or c == 0.0 or d == 0.0:
+        return _one_product(a, b, c, d)
+    return _exact(ax, ay, bx, by, cx, cy, dx, dy, is_dot)
+
+
+@_jit
+def cross(ax: float, ay: float, bx: float, by: float, cx: float, cy: float, dx: float,
+          dy: float) -> int:
+    """Exact sign of ``(b - a) x (d - c)``; :data:`OUT_OF_RANGE` when it cannot tell."""
+    return _exact_sign(ax, ay, bx, by, cx, cy, dx, dy, False)
 
 
 @_jit
 def dot(ax: float, ay: float, bx: float, by: float, cx: float, cy: float, dx: float,
         dy: float) -> int:
     """Exact sign of ``(b - a) . (d - c)``; :data:`OUT_OF_RANGE` when it cannot tell."""
-    u1, v1, w_x, w_y = bx - ax, by - ay, dx - cx, dy - cy
-    left, right = u1 * w_x, -(v1 * w_y)
-    det = left - right
-    bound = ERROR_BOUND * (abs(left) + abs(right)) + ABS_FLOOR
-    if det > bound:
-        return 1
-    if det < -bound:
-        return -1
-    if u1 == 0.0 or w_x == 0.0 or v1 == 0.0 or w_y == 0.0:
-        return _one_product(u1, w_x, v1, w_y)
-    return _exact(ax, ay, bx, by, cx, cy, dx, dy, True)
+    return _exact_sign(ax, ay, bx, by, cx, cy, dx, dy, True)
 
 
 @_jit

@@ -23,6 +23,7 @@ import numba
 import numpy as np
 
 from esovg_drive.expansion import OUT_OF_RANGE, cross, dot, orient
+from esovg_drive.expansion import filtered as _sign
 from esovg_drive.geometry import FloatArray, IntArray
 from esovg_drive.predicates import ABS_FLOOR, ERROR_BOUND
 
@@ -47,18 +48,6 @@ def _i(a: Any) -> IntArray:
 
 def _b(a: Any) -> Any:
     return np.ascontiguousarray(a, dtype=np.bool_)
-
-
-@_jit
-def _sign(left: float, right: float) -> int:
-    """+1 / -1 when ``left - right`` certainly has that sign, 0 when undecided."""
-    det = left - right
-    bound = ERROR_BOUND * (abs(left) + abs(right)) + ABS_FLOOR
-    if det > bound:
-        return 1
-    if det < -bound:
-        return -1
-    return 0  # also inf and nan
 
 
 @_jit
