@@ -71,8 +71,7 @@ def region_graph(space: FreeSpace) -> RegionGraph | None:
     xy = rings.vertex[nodes.vertex]
     prev_pt = rings.vertex[rings.prev_index[nodes.vertex]]
     next_pt = rings.vertex[rings.next_index[nodes.vertex]]
-    i, j = np.triu_indices(len(xy), 1)
-    i, j = _tangent_pairs(xy, nodes.tangent, prev_pt, next_pt, i, j)
+    i, j = new_pairs(xy, nodes.tangent, prev_pt, next_pt, 0, False)
     seg, _, _ = blocking_pairs(xy[i], xy[j], rings, any_block=True)
     free = np.ones(len(i), dtype=bool)
     free[seg] = False
@@ -196,14 +195,11 @@ class VisibilityGraph:
         self.prev_pt = np.concatenate([self.prev_pt[keep], rings.vertex[rings.prev_index[added]]])
         self.next_pt = np.concatenate([self.next_pt[keep], rings.vertex[rings.next_index[added]]])
 
-        n_kept, n = int(keep.sum()), len(self.xy)
+        n_kept = int(keep.sum())
         # New edges: every pair with a new node, tested against everything considered.
-        i, j = np.triu_indices(n, 1)
-        fresh = j >= n_kept if self._built else np.ones(len(i), dtype=bool)
-        if self._ends_fresh:  # a seeded graph's ends are new
-            fresh |= i < 2
-            self._ends_fresh = False
-        i, j = _tangent_pairs(self.xy, self.tangent, self.prev_pt, self.next_pt, i[fresh], j[fresh])
+        ends_fresh, self._ends_fresh = self._ends_fresh, False  # a seeded graph's ends are new
+        i, j = new_pairs(self.xy, self.tangent, self.prev_pt, self.next_pt,
+                         n_kept if self._built else 0, ends_fresh)
         retest = self._built and len(ei) > 0 and bool(new.any())
         if retest and (len(ei) + len(i)) * rings.n_edges <= ONE_CALL_WORK:
             # A small graph: one test of old and new pairs against everything considered
@@ -237,6 +233,27 @@ class VisibilityGraph:
         return self.xy[order], length
 
 
+def new_pairs(
+    xy: FloatArray,
+    tangent: NDArray[np.bool_],
+    prev_pt: FloatArray,
+    next_pt: FloatArray,
+    n_kept: int,
+    ends_fresh: bool,
+) -> tuple[IntArray, IntArray]:
+    """Node pairs ``i < j`` in row order with ``j >= n_kept`` (or ``i`` one of the two
+    ends, with ``ends_fresh``), less those :func:`_tangent_pairs` drops."""
+    if jit_enabled():
+        from esovg_drive.kernels import tangent_pairs
+
+        return tangent_pairs(xy, tangent, prev_pt, next_pt, n_kept, ends_fresh)
+    i, j = np.triu_indices(len(xy), 1)
+    fresh = j >= n_kept
+    if ends_fresh:
+        fresh |= i < 2
+    return _tangent_pairs(xy, tangent, prev_pt, next_pt, i[fresh], j[fresh])
+
+
 def _tangent_pairs(
     xy: FloatArray,
     tangent: NDArray[np.bool_],
@@ -251,11 +268,6 @@ def _tangent_pairs(
     on opposite sides of its line beyond Shewchuk's error bound (keeping a pair that
     is not tangent costs time, dropping one that is could cost the shortest path).
     """
-    if jit_enabled():
-        from esovg_drive.kernels import tangent_keep
-
-        keep = tangent_keep(xy, tangent, prev_pt, next_pt, i, j)
-        return i[keep], j[keep]
     x, y = xy[:, 0], xy[:, 1]
     dx, dy = x[j] - x[i], y[j] - y[i]
     keep = np.ones(len(i), dtype=bool)

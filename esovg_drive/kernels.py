@@ -5,8 +5,8 @@
   itself (the cones there decide) or a sign is out of the exact range, the pair is handed
   back to the numpy tests.
 * :func:`locate_filter`: the crossing count of :func:`esovg_drive.location.locate_points`.
-* :func:`tangent_keep`: the float filter of the graph's tangent pairs (the same certain
-  signs: it keeps what the numpy filter keeps).
+* :func:`tangent_pairs`: the graph's new node pairs less those certainly not tangent (the
+  same certain signs: it keeps what the numpy filter keeps).
 * :func:`astar`: the dense A* of :mod:`esovg_drive.search`, the same operations in order.
 
 The tests compare each with its numpy form on inputs built to land on rounding.
@@ -229,32 +229,44 @@ def _filter(
 
 
 @_jit
-def _tangent_keep(
-    xy: FloatArray, tangent: Any, prev_pt: FloatArray, next_pt: FloatArray,
-    i: IntArray, j: IntArray,
-) -> Any:
-    keep = np.ones(len(i), dtype=np.bool_)
-    for k in range(len(i)):
-        dx, dy = xy[j[k], 0] - xy[i[k], 0], xy[j[k], 1] - xy[i[k], 1]
-        for a in (i[k], j[k]):
-            if not tangent[a]:
+def _tangent_pairs(
+    xy: FloatArray, tangent: Any, prev_pt: FloatArray, next_pt: FloatArray, n_kept: int,
+    ends_fresh: bool,
+) -> tuple[IntArray, IntArray]:
+    n = len(xy)
+    out = np.empty((max(64, 4 * n), 2), dtype=np.intp)
+    count = 0
+    for i in range(n):
+        j0 = i + 1 if ends_fresh and i < 2 else max(i + 1, n_kept)
+        for j in range(j0, n):
+            dx, dy = xy[j, 0] - xy[i, 0], xy[j, 1] - xy[i, 1]
+            keep = True
+            for a in (i, j):
+                if keep and tangent[a]:
+                    x, y = xy[a, 0], xy[a, 1]
+                    s_p = _sign(dx * (prev_pt[a, 1] - y), dy * (prev_pt[a, 0] - x))
+                    s_n = _sign(dx * (next_pt[a, 1] - y), dy * (next_pt[a, 0] - x))
+                    keep = s_p * s_n >= 0
+            if not keep:
                 continue
-            x, y = xy[a, 0], xy[a, 1]
-            s_p = _sign(dx * (prev_pt[a, 1] - y), dy * (prev_pt[a, 0] - x))
-            s_n = _sign(dx * (next_pt[a, 1] - y), dy * (next_pt[a, 0] - x))
-            if s_p * s_n < 0:
-                keep[k] = False
-    return keep
+            if count == len(out):
+                bigger = np.empty((2 * len(out), 2), dtype=np.intp)
+                bigger[:count] = out
+                out = bigger
+            out[count, 0], out[count, 1] = i, j
+            count += 1
+    return out[:count, 0].copy(), out[:count, 1].copy()
 
 
-def tangent_keep(
-    xy: FloatArray, tangent: Any, prev_pt: FloatArray, next_pt: FloatArray,
-    i: IntArray, j: IntArray,
-) -> Any:
-    """The compiled form of :func:`esovg_drive.graph._tangent_pairs`' filter: per node
-    pair ``(i, j)``, false where a corner node it leaves certainly has both ring
-    neighbours on opposite sides of its line (the same certain signs)."""
-    return _tangent_keep(_f(xy), _b(tangent), _f(prev_pt), _f(next_pt), _i(i), _i(j))
+def tangent_pairs(
+    xy: FloatArray, tangent: Any, prev_pt: FloatArray, next_pt: FloatArray, n_kept: int,
+    ends_fresh: bool,
+) -> tuple[IntArray, IntArray]:
+    """The compiled form of :func:`esovg_drive.graph.new_pairs`: the same pairs in the same
+    (row) order, generated without the ``(n^2 / 2)`` index arrays."""
+    return _tangent_pairs(  # type: ignore[no-any-return]
+        _f(xy), _b(tangent), _f(prev_pt), _f(next_pt), int(n_kept), bool(ends_fresh)
+    )
 
 
 @_jit
@@ -429,6 +441,4 @@ def warm_up() -> None:
     segment_edge_filter(np.array([[-1.0, 0.5]]), np.array([[2.0, 0.5]]), rings)
     locate_filter(np.array([[0.5, 0.5]]), rings, None, None)
     astar(np.array([[np.inf, 1.0], [1.0, np.inf]]), 0, 1, np.zeros(2))
-    ends = np.arange(2, dtype=np.intp)
-    tangent_keep(rings.vertex, np.ones(4, dtype=bool), rings.vertex, rings.vertex,
-                 ends[:1], ends[1:])
+    tangent_pairs(rings.vertex, np.ones(4, dtype=bool), rings.vertex, rings.vertex, 0, False)

@@ -21,7 +21,7 @@ from test_exact import SETTINGS, contacts, scenes
 
 from esovg_drive import kernels, prepare
 from esovg_drive.freespace import FreeSpace
-from esovg_drive.graph import _REGION_GRAPHS, _tangent_pairs
+from esovg_drive.graph import _REGION_GRAPHS, new_pairs
 from esovg_drive.jit import jit_disabled, jit_enabled, warm_up
 from esovg_drive.location import locate_points
 from esovg_drive.visibility import blocking_pairs, segments_blocked
@@ -211,17 +211,18 @@ def test_crossing_at_a_pinch_is_left_to_the_exact_tests() -> None:
 
 
 @settings(max_examples=100, **SETTINGS)
-@given(scene=scenes())
-def test_tangent_filter_matches_numpy(scene) -> None:
+@given(scene=scenes(), kept=st.integers(0, 40), ends=st.booleans())
+def test_new_pairs_match_numpy(scene, kept, ends) -> None:
+    """The graph's new node pairs (a node from ``kept`` on, or an end) less those certainly
+    not tangent: the same pairs in the same order."""
     _, _, obstacles, region, _ = scene
     rings = FreeSpace(list(obstacles), region).rings
     xy = rings.vertex
     tangent = rings.turn > 0
     prev_pt, next_pt = xy[rings.prev_index], xy[rings.next_index]
-    i, j = np.triu_indices(len(xy), 1)
-    on = _tangent_pairs(xy, tangent, prev_pt, next_pt, i, j)
+    on = new_pairs(xy, tangent, prev_pt, next_pt, kept, ends)
     with jit_disabled():
-        off = _tangent_pairs(xy, tangent, prev_pt, next_pt, i, j)
+        off = new_pairs(xy, tangent, prev_pt, next_pt, kept, ends)
     np.testing.assert_array_equal(on[0], off[0])
     np.testing.assert_array_equal(on[1], off[1])
 
@@ -274,7 +275,7 @@ def test_one_compiled_signature_per_filter() -> None:
     scene = prepare([box(1, -1, 3, 2), box(4, 0, 5, 3)], box(-5, -5, 10, 10))
     for goal in [(6, 1), (2, 4), (4.5, -2)]:
         assert scene.plan((0, 0), goal, "vg").found
-    for name in ("_filter", "_locate", "_tangent_keep", "_astar"):
+    for name in ("_filter", "_locate", "_tangent_pairs", "_astar"):
         assert len(getattr(kernels, name).signatures) == 1, name
 
 
