@@ -83,5 +83,5 @@ def jit_disabled() -> Iterator[None]:
 
 def warm_up() -> None:
     """Load the compiled filters now (from Numba's disk cache, or compile them the first
-    time, about 10 s), so that no timed plan pays for it."""
+    time, some seconds), so that no timed plan pays for it."""
     jit_enabled()
