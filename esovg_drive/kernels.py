@@ -178,7 +178,8 @@ def _filter(
     any_block: bool,
 ) -> tuple[IntArray, IntArray, Any]:
     """(segment, edge, code) of every pair the filter does not certainly clear; with
-    ``any_block``, a segment found blocked keeps that one pair only."""
+    ``any_block``, a segment found blocked keeps that one pair only. One loop on purpose:
+    a helper call per edge costs more than the edge's test."""
     cap = 64
     out_m = np.empty(cap, dtype=np.intp)
     out_e = np.empty(cap, dtype=np.intp)
@@ -275,7 +276,8 @@ def _locate(
     group_start: IntArray, group_stop: IntArray, group_box: FloatArray,
     group_owner: IntArray, own: IntArray, owner_box: FloatArray, use_own: bool,
 ) -> tuple[bool, list[int], list[int], list[bool], Any, list[int], list[int]]:
-    """Located points: see :func:`locate_filter` (the first item false when unsure)."""
+    """Located points: see :func:`locate_filter` (the first item false when unsure). One
+    loop on purpose: a helper call per edge costs more than the edge's test."""
     width = 1
     for g in range(len(group_owner)):
         width = max(width, group_owner[g] + 2)
