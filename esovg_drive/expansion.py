@@ -24,7 +24,9 @@ OUT_OF_RANGE = 2
 _SPLITTER = 134217729.0  # 2**27 + 1
 _LO, _HI = 2.0**-450, 2.0**450
 
-_jit = numba.njit(cache=True, nogil=True)
+#: Numba's compiler as the compiled loops use it: compiled on first call, cached on disk.
+compiled = numba.njit(cache=True, nogil=True)
+_jit = compiled
 
 
 @_jit

@@ -16,13 +16,12 @@ This module imports Numba; :mod:`esovg_drive.jit` decides whether it is used.
 
 from __future__ import annotations
 
-from collections.abc import Callable
 from typing import Any
 
-import numba
 import numpy as np
 
 from esovg_drive.expansion import OUT_OF_RANGE, cross, dot, orient
+from esovg_drive.expansion import compiled as _jit
 from esovg_drive.expansion import filtered as _sign
 from esovg_drive.geometry import FloatArray, IntArray
 from esovg_drive.predicates import ABS_FLOOR, ERROR_BOUND
@@ -30,11 +29,6 @@ from esovg_drive.predicates import ABS_FLOOR, ERROR_BOUND
 #: Pair flags of :func:`segment_edge_filter`: the edge blocks the segment; only the exact
 #: tests can tell; the edge lies along the segment (for the union test).
 BLOCKED, UNSURE, ALONG = 1, 2, 4
-
-
-def _jit(func: Callable[..., Any]) -> Callable[..., Any]:
-    """Numba's compiler: compiled on first call, cached on disk."""
-    return numba.njit(cache=True, nogil=True)(func)  # type: ignore[no-any-return]
 
 
 def _f(a: Any) -> FloatArray:
@@ -155,10 +149,11 @@ def _pair_code(
 
 
 @_jit
-def _grow(a: IntArray, n: int) -> IntArray:
-    out = np.empty(max(2 * len(a), n), dtype=np.intp)
-    out[: len(a)] = a
-    return out
+def _grow_rows(out: IntArray) -> IntArray:
+    """``out`` with twice the rows, the first ones kept (output of unknown length)."""
+    bigger = np.empty((2 * len(out), out.shape[1]), dtype=out.dtype)
+    bigger[: len(out)] = out
+    return bigger
 
 
 @_jit
@@ -180,10 +175,7 @@ def _filter(
     """(segment, edge, code) of every pair the filter does not certainly clear; with
     ``any_block``, a segment found blocked keeps that one pair only. One loop on purpose:
     a helper call per edge costs more than the edge's test."""
-    cap = 64
-    out_m = np.empty(cap, dtype=np.intp)
-    out_e = np.empty(cap, dtype=np.intp)
-    out_c = np.empty(cap, dtype=np.int8)
+    out = np.empty((64, 3), dtype=np.intp)  # segment, edge, code
     n = 0
     for m in range(len(p)):
         px, py, qx, qy = p[m, 0], p[m, 1], q[m, 0], q[m, 1]
@@ -217,16 +209,13 @@ def _filter(
                 if any_block and code & BLOCKED:
                     n = first
                     done = True
-                if n == len(out_m):
-                    out_m, out_e = _grow(out_m, n + 1), _grow(out_e, n + 1)
-                    grown_c = np.empty(len(out_m), dtype=np.int8)
-                    grown_c[:n] = out_c[:n]
-                    out_c = grown_c
-                out_m[n], out_e[n], out_c[n] = m, e, code
+                if n == len(out):
+                    out = _grow_rows(out)
+                out[n, 0], out[n, 1], out[n, 2] = m, e, code
                 n += 1
                 if done:
                     break
-    return out_m[:n], out_e[:n], out_c[:n]
+    return out[:n, 0].copy(), out[:n, 1].copy(), out[:n, 2].astype(np.int8)
 
 
 @_jit
@@ -251,9 +240,7 @@ def _tangent_pairs(
             if not keep:
                 continue
             if count == len(out):
-                bigger = np.empty((2 * len(out), 2), dtype=np.intp)
-                bigger[:count] = out
-                out = bigger
+                out = _grow_rows(out)
             out[count, 0], out[count, 1] = i, j
             count += 1
     return out[:count, 0].copy(), out[:count, 1].copy()
