@@ -213,6 +213,7 @@ class FakeWorld:
         distance_m: float,
         lane_index: tuple[str, str, int] | None = None,
         position: np.ndarray | None = None,
+        keep_lane: bool = False,
     ) -> np.ndarray:
         self.calls["lane_path"] += 1
         k = self.lane() if lane_index is None else lane_index[2]

@@ -15,7 +15,7 @@ import esovg_drive  # noqa: F401  (registers the envs)
 from esovg_drive.driving.settings import AgentSettings, TargetSettings
 from esovg_drive.driving.targets import charge
 from esovg_drive.driving.world import Target
-from esovg_drive.sim.road import lanes_to_route
+from esovg_drive.sim.road import ROUTE_JUMP_LANES, lane_centerline, lanes_to_route
 
 SPEED = 20.0
 
@@ -40,6 +40,44 @@ def test_the_exit_ramp_is_reached_from_its_lane_only() -> None:
     assert lanes_to_route(network, ("2", "exit", 0), route) == (0, math.inf)
     # off the route, or on a route that never asks for a lane: nothing to change
     assert lanes_to_route(network, ("2", "3", 0), route) == (0, math.inf)
+    env.close()
+
+
+@pytest.mark.parametrize("k", range(7))
+def test_a_kept_lane_goes_straight_on_where_the_ramp_starts_lanes_away(k: int) -> None:
+    # From lane k at x = 450 m, 100 m ahead: the route's own line runs into the ramp, which
+    # starts at (500, 24) from the end of lane 6; kept, a lane more than 1.5 widths from the
+    # ramp's start (lanes 0-4) goes on along its own lane of the road past the exit.
+    env = gym.make("esovg_drive/Exit-v0")
+    env.reset(seed=0)
+    network, route = env.unwrapped.road.network, env.unwrapped.config["route"]
+    start = np.array([450.0, LANE_WIDTH_M * k])
+    routed = lane_centerline(network, ("1", "2", k), start, 100.0, route=route)
+    kept = lane_centerline(network, ("1", "2", k), start, 100.0, route=route, keep_lane=True)
+    ramp_start = np.array([500.0, 24.0])
+    assert any(np.allclose(p, ramp_start) for p in routed)  # the route's line takes the ramp
+    if np.hypot(*(ramp_start - [500.0, LANE_WIDTH_M * k])) > ROUTE_JUMP_LANES * LANE_WIDTH_M:
+        np.testing.assert_allclose(kept[:, 1], LANE_WIDTH_M * k)  # straight on in its lane
+        np.testing.assert_allclose(kept[-1], [550.0, LANE_WIDTH_M * k])
+    else:
+        np.testing.assert_array_equal(kept, routed)
+    env.close()
+
+
+@pytest.mark.parametrize(
+    "name", ["Highway-v0", "Merge-v0", "Intersection-v0", "Racetrack-v0", "UTurn-v0", "TwoWay-v0"]
+)
+def test_where_every_route_lane_runs_on_a_kept_lane_is_the_routed_one(name: str) -> None:
+    env = gym.make(f"esovg_drive/{name}")
+    env.reset(seed=0)
+    u = env.unwrapped
+    network, route = u.road.network, u.config["route"]
+    for index in lanes_of(network):
+        lane = network.get_lane(index)
+        start = np.asarray(lane.position(0.0, 0.0), dtype=float)
+        routed = lane_centerline(network, index, start, 300.0, route=route)
+        kept = lane_centerline(network, index, start, 300.0, route=route, keep_lane=True)
+        np.testing.assert_array_equal(kept, routed, err_msg=f"{name} {index}")
     env.close()
 
 

@@ -174,10 +174,11 @@ def _meets(polygons: HalfPlanes, line: FloatArray | None, point: FloatArray) -> 
 def keep_lane_path(world: World, distance_m: float) -> FloatArray:
     """The centre line to keep to when no target has a path: the ego's lane ahead or, where
     the map shares that lane with oncoming traffic, the nearest lane beside it that it does
-    not (braking in a passing lane would wait there for what comes)."""
+    not (braking in a passing lane would wait there for what comes). The lane is kept:
+    where the route leaves by a ramp lanes away, the path goes straight on, not across."""
     here = world.targets(0.0, (0, -1, 1))
     if any(t.lane_offset == 0 and t.oncoming for t in here):
         for t in sorted(here, key=lambda t: (abs(t.lane_offset), t.lane_offset)):
             if not t.oncoming:
-                return world.lane_path(distance_m, t.lane_index, t.point)
-    return world.lane_path(distance_m)
+                return world.lane_path(distance_m, t.lane_index, t.point, keep_lane=True)
+    return world.lane_path(distance_m, keep_lane=True)

@@ -92,9 +92,12 @@ class World(Protocol):
         distance_m: float,
         lane_index: LaneIndex | None = None,
         position: FloatArray | None = None,
+        keep_lane: bool = False,
     ) -> FloatArray:
         """``(K, 2)`` centre line ahead along the route, from abreast of ``position`` (the
-        ego's by default) on ``lane_index`` (the ego's lane by default)."""
+        ego's by default) on ``lane_index`` (the ego's lane by default). With ``keep_lane``
+        the lane is kept where the route's next road starts lanes away from its end (an
+        exit ramp across the lanes), instead of a jump across them."""
         ...
 
     def lane_branches(

@@ -295,16 +295,22 @@ class _ReplanningMixin:
         )
 
     def lane_path(
-        self, distance_m: float, lane_index: LaneIndex | None = None, position: Any = None
+        self,
+        distance_m: float,
+        lane_index: LaneIndex | None = None,
+        position: Any = None,
+        keep_lane: bool = False,
     ) -> np.ndarray:
         """``(K, 2)`` centre line ahead along the route, from abreast of ``position`` (the
-        ego's by default) on ``lane_index`` (the ego's lane by default)."""
+        ego's by default) on ``lane_index`` (the ego's lane by default); with ``keep_lane``,
+        straight on where the route's next road starts lanes away (an exit ramp)."""
         return lane_centerline(
             self.road.network,
             lane_index or self.ego_lane_index(),
             np.asarray(self.vehicle.position if position is None else position, dtype=float),
             distance_m,
             route=self.config["route"],
+            keep_lane=keep_lane,
         )
 
     # -- episode end and info ----------------------------------------------------------------

@@ -176,24 +176,61 @@ def route_lane_index(
     return closest if best is None else best[1]
 
 
-def _next_lane(network: Any, index: LaneIndex, route: Sequence[str]) -> LaneIndex | None:
-    """The lane that follows ``index``: along ``route`` (a node list) when it goes on,
-    otherwise the first road leaving the end node; ``None`` at a dead end."""
+#: A lane kept (``keep_lane``) follows the route's next road only where one of its lanes
+#: starts within this many lane widths of the lane's end; farther (a highway lane several
+#: lanes from an exit ramp) it goes straight on along the road it runs into.
+ROUTE_JUMP_LANES = 1.5
+
+
+def _next_lane(
+    network: Any, index: LaneIndex, route: Sequence[str], keep_lane: bool = False
+) -> LaneIndex | None:
+    """:func:`_following`, computed once per lane and route of a road network."""
+    key = ("next", index, tuple(route), keep_lane)
+    return memo(network, key, lambda: _following(network, index, tuple(route), keep_lane))  # type: ignore[no-any-return]
+
+
+def _following(
+    network: Any, index: LaneIndex, route: tuple[str, ...], keep_lane: bool
+) -> LaneIndex | None:
+    """The lane that follows ``index``: along ``route`` (a node list) when it goes on, else
+    the first road leaving the end node; ``None`` at a dead end. With ``keep_lane``, where
+    the route's next road starts more than ``ROUTE_JUMP_LANES`` lane widths from this
+    lane's end, the road this lane runs into (:func:`_joins`) instead: the lane kept, not a
+    jump across lanes to an exit ramp."""
     _from, _to, _id = index
     successors = network.graph.get(_to, {})
     if not successors:
         return None
-    nodes = list(route)
     nxt = None
-    if _to in nodes:
-        k = nodes.index(_to)
-        if k + 1 < len(nodes) and nodes[k + 1] in successors:
-            nxt = nodes[k + 1]
+    if _to in route:
+        k = route.index(_to)
+        if k + 1 < len(route) and route[k + 1] in successors:
+            nxt = route[k + 1]
+    if keep_lane and nxt is not None and not _within_reach(network, index, (_to, nxt, 0)):
+        for road in sorted(successors):
+            joined = _joins(network, (_from, _to), road).get(_id)
+            if road != nxt and joined is not None:
+                return (_to, road, joined)
     if nxt is None:
         nxt = sorted(successors)[0]
     lanes = successors[nxt]
     lane_id = min(_id, len(lanes) - 1)
     return (_to, nxt, lane_id)
+
+
+def _within_reach(network: Any, index: LaneIndex, road: LaneIndex) -> bool:
+    """Whether a lane of ``road`` starts within ``ROUTE_JUMP_LANES`` lane widths of the end
+    of lane ``index``."""
+    lane = network.get_lane(index)
+    length = float(lane.length)
+    end = np.asarray(lane.position(length, 0.0), dtype=float)
+    reach = ROUTE_JUMP_LANES * float(lane.width_at(length))
+    lanes = network.graph[road[0]][road[1]]
+    return any(
+        float(np.hypot(*(np.asarray(other.position(0.0, 0.0), dtype=float) - end))) <= reach
+        for other in lanes
+    )
 
 
 def _joins(network: Any, road: tuple[str, str], nxt: str) -> dict[int, int]:
@@ -371,8 +408,10 @@ def lane_centerline(
     distance_m: float,
     route: Sequence[str] = (),
     step_m: float = 5.0,
+    keep_lane: bool = False,
 ) -> FloatArray:
-    """``(K, 2)`` points along the centre of the ego's lane (and its successors) ahead.
+    """``(K, 2)`` points along the centre of the ego's lane (and its successors) ahead;
+    ``keep_lane``: see :func:`_following`.
 
     Curved (sine, circular) lanes are sampled every ``step_m``; a straight lane needs only
     the point where its stretch begins.
@@ -398,7 +437,7 @@ def lane_centerline(
         else:
             for x in np.arange(s, end, step_m):
                 points.append(lane.position(float(x), 0.0))
-        nxt = None if final else _next_lane(network, index, route)
+        nxt = None if final else _next_lane(network, index, route, keep_lane)
         if nxt is None:
             points.append(lane.position(end, 0.0))
             break
