@@ -67,7 +67,8 @@ def test_a_kept_lane_goes_straight_on_where_the_ramp_starts_lanes_away(k: int) -
 @pytest.mark.parametrize(
     "name", ["Highway-v0", "Merge-v0", "Intersection-v0", "Racetrack-v0", "UTurn-v0", "TwoWay-v0"]
 )
-def test_where_every_route_lane_runs_on_a_kept_lane_is_the_routed_one(name: str) -> None:
+def test_on_roads_without_a_ramp_lanes_away_every_kept_lane_is_the_routed_one(name: str) -> None:
+    # From the start of every lane of the map, past its end into what follows.
     env = gym.make(f"esovg_drive/{name}")
     env.reset(seed=0)
     u = env.unwrapped
@@ -75,9 +76,32 @@ def test_where_every_route_lane_runs_on_a_kept_lane_is_the_routed_one(name: str)
     for index in lanes_of(network):
         lane = network.get_lane(index)
         start = np.asarray(lane.position(0.0, 0.0), dtype=float)
-        routed = lane_centerline(network, index, start, 300.0, route=route)
-        kept = lane_centerline(network, index, start, 300.0, route=route, keep_lane=True)
+        far = float(lane.length) + 300.0
+        routed = lane_centerline(network, index, start, far, route=route)
+        kept = lane_centerline(network, index, start, far, route=route, keep_lane=True)
         np.testing.assert_array_equal(kept, routed, err_msg=f"{name} {index}")
+    env.close()
+
+
+def test_the_inner_ring_lane_kept_goes_on_round_the_ring_at_the_exit() -> None:
+    # The inner ring lane ends 7.7 m from the north exit's start (the outer one 5.6 m, within
+    # 1.5 widths): kept, the inner one goes on round the ring; routed, it jumps to the exit.
+    env = gym.make("esovg_drive/Roundabout-v0")
+    env.reset(seed=0)
+    network, route = env.unwrapped.road.network, env.unwrapped.config["route"]
+    exit_start = np.asarray(network.get_lane(("nx", "nxs", 0)).position(0.0, 0.0), dtype=float)
+    ring_on = np.asarray(network.get_lane(("nx", "ne", 0)).position(5.0, 0.0), dtype=float)
+    for k, jumps in ((0, True), (1, False)):
+        lane = network.get_lane(("ee", "nx", k))
+        start = np.asarray(lane.position(float(lane.length) - 1.0, 0.0), dtype=float)
+        routed = lane_centerline(network, ("ee", "nx", k), start, 10.0, route=route)
+        kept = lane_centerline(network, ("ee", "nx", k), start, 10.0, route=route, keep_lane=True)
+        assert any(np.allclose(p, exit_start) for p in routed)
+        if jumps:
+            assert not any(np.allclose(p, exit_start) for p in kept)
+            assert min(np.hypot(*(p - ring_on)) for p in kept) < 1.0
+        else:
+            np.testing.assert_array_equal(kept, routed)
     env.close()
 
 

@@ -194,10 +194,11 @@ def _following(
     network: Any, index: LaneIndex, route: tuple[str, ...], keep_lane: bool
 ) -> LaneIndex | None:
     """The lane that follows ``index``: along ``route`` (a node list) when it goes on, else
-    the first road leaving the end node; ``None`` at a dead end. With ``keep_lane``, where
-    the route's next road starts more than ``ROUTE_JUMP_LANES`` lane widths from this
-    lane's end, the road this lane runs into (:func:`_joins`) instead: the lane kept, not a
-    jump across lanes to an exit ramp."""
+    the first road leaving the end node, in lane ``min(id, lanes - 1)``; ``None`` at a dead
+    end. With ``keep_lane``, where that lane of the route's next road starts more than
+    ``ROUTE_JUMP_LANES`` lane widths from this lane's end and another road leaving the end
+    node continues this lane (:func:`_joins`), that road's lane instead: the lane kept, not
+    a jump across lanes to an exit ramp (with no such road, the jump)."""
     _from, _to, _id = index
     successors = network.graph.get(_to, {})
     if not successors:
@@ -207,30 +208,26 @@ def _following(
         k = route.index(_to)
         if k + 1 < len(route) and route[k + 1] in successors:
             nxt = route[k + 1]
-    if keep_lane and nxt is not None and not _within_reach(network, index, (_to, nxt, 0)):
+    routed = nxt is not None
+    if nxt is None:
+        nxt = sorted(successors)[0]
+    chosen = (_to, nxt, min(_id, len(successors[nxt]) - 1))
+    if keep_lane and routed and not _within_reach(network, index, chosen):
         for road in sorted(successors):
             joined = _joins(network, (_from, _to), road).get(_id)
             if road != nxt and joined is not None:
                 return (_to, road, joined)
-    if nxt is None:
-        nxt = sorted(successors)[0]
-    lanes = successors[nxt]
-    lane_id = min(_id, len(lanes) - 1)
-    return (_to, nxt, lane_id)
+    return chosen
 
 
-def _within_reach(network: Any, index: LaneIndex, road: LaneIndex) -> bool:
-    """Whether a lane of ``road`` starts within ``ROUTE_JUMP_LANES`` lane widths of the end
+def _within_reach(network: Any, index: LaneIndex, following: LaneIndex) -> bool:
+    """Whether lane ``following`` starts within ``ROUTE_JUMP_LANES`` lane widths of the end
     of lane ``index``."""
     lane = network.get_lane(index)
     length = float(lane.length)
     end = np.asarray(lane.position(length, 0.0), dtype=float)
-    reach = ROUTE_JUMP_LANES * float(lane.width_at(length))
-    lanes = network.graph[road[0]][road[1]]
-    return any(
-        float(np.hypot(*(np.asarray(other.position(0.0, 0.0), dtype=float) - end))) <= reach
-        for other in lanes
-    )
+    start = np.asarray(network.get_lane(following).position(0.0, 0.0), dtype=float)
+    return float(np.hypot(*(start - end))) <= ROUTE_JUMP_LANES * float(lane.width_at(length))
 
 
 def _joins(network: Any, road: tuple[str, str], nxt: str) -> dict[int, int]:
