@@ -28,7 +28,7 @@ from hypothesis import strategies as st
 from shapely import affinity, unary_union
 from shapely.geometry import LineString, Point, Polygon, box
 
-from esovg_drive.control import VehicleState, curve_speed_limit, kinematic_step
+from esovg_drive.control import VehicleState, kinematic_step
 from esovg_drive.convex import contains, first_contact, half_planes
 from esovg_drive.cspace import Boxes, cspace_obstacles, cspace_polygons
 from esovg_drive.driving import (
@@ -1607,24 +1607,6 @@ def test_the_ego_yields_when_any_branch_conflicts(car, trunk, safe: Way, conflic
     else:  # crossing: before where the ego's box first meets the car's way, to zone_step_m
         zone = _expected_zone_start(STRAIGHT, along, CAR, 0.6)
         assert zone - SpeedSettings().zone_step_m <= gaps["conflict"] <= zone
-
-
-class _RampWorld(FakeWorld):
-    """A road whose route line jumps 20 m sideways to a ramp 30 m ahead; the kept lane runs
-    straight on."""
-
-    def lane_path(self, distance_m, lane_index=None, position=None, keep_lane=False):
-        line = super().lane_path(distance_m, lane_index, position, keep_lane)
-        if keep_lane:
-            return line
-        x, y = line[0]
-        return np.array([[x, y], [x + 30.0, y], [x + 30.0, y + 20.0], [x + 60.0, y + 20.0]])
-
-
-def test_the_desired_speed_reads_the_curves_of_the_lane_kept_not_a_jump_to_a_ramp() -> None:
-    world, s = _RampWorld(), SpeedSettings()
-    assert desired_speed(world, 20.0, None, s) == s.target_speed_mps
-    assert curve_speed_limit(world.lane_path(60.0), 4.0, 5.0) < s.target_speed_mps
 
 
 def test_the_desired_speed_is_held_to_a_corner_of_the_path() -> None:

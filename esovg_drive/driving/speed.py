@@ -412,15 +412,14 @@ def _last_clear(arc: FloatArray, hit: NDArray[np.bool_]) -> float:
 def desired_speed(
     world: World, speed_mps: float, path: FloatArray | None, settings: SpeedSettings
 ) -> float:
-    """The desired speed held to the curves ahead: the lane's as it is kept (within the
-    braking distance at the comfortable deceleration plus ``curve_preview_m``; not the
-    route's jump to a ramp lanes away, which no path takes) and the path's, whose
+    """The desired speed held to the curves ahead: the lane's (within the braking distance
+    at the comfortable deceleration plus ``curve_preview_m``) and the path's, whose
     corners (the circle through each vertex and its neighbours) are where it bends more
     than the lane, as leaving a roundabout."""
     decel = settings.comfortable_decel_mps2
     a_lat = settings.max_lateral_accel_mps2
     reach = max(speed_mps, 0.0) ** 2 / (2.0 * decel) + settings.curve_preview_m
-    limit = curve_speed_limit(world.lane_path(reach, keep_lane=True), a_lat, decel)
+    limit = curve_speed_limit(world.lane_path(reach), a_lat, decel)
     if path is not None and len(path) >= 3:
         limit = min(limit, curve_speed_limit(proper_segments(path)[0], a_lat, decel))
     if limit >= settings.target_speed_mps:
