@@ -176,9 +176,9 @@ def route_lane_index(
     return closest if best is None else best[1]
 
 
-#: A lane kept (``keep_lane``) follows the route's next road only where one of its lanes
-#: starts within this many lane widths of the lane's end; farther (a highway lane several
-#: lanes from an exit ramp) it goes straight on along the road it runs into.
+#: A lane kept (``keep_lane``) follows the route's next road only where the lane it would
+#: take there starts within this many lane widths of its end; farther (a highway lane
+#: several lanes from an exit ramp) it goes straight on along the road it runs into.
 ROUTE_JUMP_LANES = 1.5
 
 
