@@ -214,8 +214,10 @@ def _following(
     chosen = (_to, nxt, min(_id, len(successors[nxt]) - 1))
     if keep_lane and routed and not _within_reach(network, index, chosen):
         for road in sorted(successors):
+            if road == nxt:
+                continue
             joined = _joins(network, (_from, _to), road).get(_id)
-            if road != nxt and joined is not None:
+            if joined is not None:
                 return (_to, road, joined)
     return chosen
 
